@@ -115,6 +115,11 @@ CURVE_LIMIT = 0.005
 STRETCH_SCALE = 0.1
 # Over-relaxing the symmetry targets (> 1) was measured not to help (shirt_mean).
 SYM_RELAX = 1.0  # face area over mean face area below which a face is ignored
+# A user's pinned vertex (a corner dragged in the 2D editor) is held to its target by a
+# proximal term this many times a vertex's share of the panel's stretch and rigidity
+# stiffness: stiff enough that it lands within hundredths of a millimetre, soft enough
+# for one sparse factorisation to stay well conditioned.
+PIN_STIFFNESS = 1e4
 
 
 def _ws(weights) -> float:
@@ -757,8 +762,14 @@ def _consistent_pairs(system: System, entries: list, with_cp: bool, kind: str, X
     return entries, nodes, dropped
 
 
-def _sym_selection(system: System, weights: Weights, toggles: Toggles):
-    """Selection rows for every symmetry key node, with weights; and the groups for targets."""
+def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_panels=frozenset()):
+    """Selection rows for every symmetry key node, with weights; and the groups for targets.
+
+    A panel with pinned vertices (``pinned_panels``) is not held to its own mirror
+    symmetry: a corner dragged away from its mirror image breaks it on purpose, and
+    the refitted axis fighting the pins made the skirt sample's waistbands diverge
+    (with seam lengths held).
+    """
     groups = []  # (kind, A ids, B ids, ease)
     idx, w = [], []
     diff_rows: list[np.ndarray] = []
@@ -769,6 +780,15 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles):
     by_group: dict[tuple, list] = {}
     if toggles.inner and weights.sym > 0:
         for e in system.inner_pairs:
+            if e["panels"][0] in pinned_panels:
+                (pa, sa), (pb, sb) = e["a"], e["b"]
+                names = ((system.panels[pa].name, sa.name), (system.panels[pb].name, sb.name))
+                system.cache["unenforced_symmetry"].add(names)
+                dropped.append(
+                    f"symmetry {names[0][0]}.{names[0][1]} / {names[1][0]}.{names[1][1]}: the panel has pinned "
+                    "corners; not enforced"
+                )
+                continue
             by_group.setdefault(("inner", e["panels"]), []).append(e)
     if toggles.mirror and weights.sym > 0:
         for e in system.cross_pairs:
@@ -803,9 +823,59 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles):
     return S, np.asarray(w, dtype=np.float64), groups
 
 
-def _pins(system: System):
-    """One gauge vertex per panel (translation), held at its current place by a proximal term."""
-    return np.array([p.offset + int(p.outer[0]) for p in system.panels], dtype=np.int64)
+def _pins(system: System, pinned=()):
+    """One gauge vertex per panel (translation), held at its current place by a proximal term.
+
+    A panel with user pins (``pinned``: vertex unknowns) has no gauge: its pins hold it.
+    """
+    held = set(_pinned_panels(system, pinned))
+    return np.array([p.offset + int(p.outer[0]) for i, p in enumerate(system.panels) if i not in held], dtype=np.int64)
+
+
+def _pinned_panels(system: System, pinned) -> np.ndarray:
+    """Panel index of every vertex unknown in ``pinned``."""
+    offsets = np.array([p.offset for p in system.panels], dtype=np.int64)
+    return np.searchsorted(offsets, np.asarray(pinned, dtype=np.int64), side="right") - 1
+
+
+def _panel_unknowns(p: PanelData) -> np.ndarray:
+    """A panel's vertex unknowns and its curves' interior control points."""
+    ids = [np.arange(p.offset, p.offset + p.n)]
+    ids += [np.arange(s.cp_offset, s.cp_offset + s.n_control - 2) for s in p.segments if s.kind == "curve"]
+    return np.concatenate(ids)
+
+
+def _check_pins(system: System, pins) -> tuple[np.ndarray, np.ndarray]:
+    """``pins`` ({vertex unknown: (u, v) mm}) as sorted ids and (k, 2) targets; validated."""
+    if not pins:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    ids = np.array(sorted(int(k) for k in pins), dtype=np.int64)
+    if ids[0] < 0 or ids[-1] >= system.n_vertices:
+        raise ValueError(f"The parameter `pins` must key panel vertices 0..{system.n_vertices - 1}, got {ids.tolist()}")
+    targets = np.array([pins[int(k)] for k in ids], dtype=np.float64).reshape(len(ids), 2)
+    if not np.all(np.isfinite(targets)):
+        raise ValueError("The parameter `pins` must map to finite (u, v) millimetres")
+    return ids, targets
+
+
+def _align_pinned(system: System, Z: np.ndarray, ids: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Move each pinned panel rigidly so its pins sit as near their targets as a rigid motion allows.
+
+    On a cold start the panel comes from LSCM wherever it lands; pulling it from
+    there by its pins alone would tear it across the layout.
+    """
+    Z = Z.copy()
+    owner = _pinned_panels(system, ids)
+    for i in np.unique(owner):
+        sel = owner == i
+        block = _panel_unknowns(system.panels[i])
+        A, B = targets[sel], Z[ids[sel]]
+        if len(A) == 1:
+            Z[block] += A[0] - B[0]
+            continue
+        Q, ca, cb = _procrustes(A, B, reflect=False)
+        Z[block] = ca + (Z[block] - cb) @ Q.T
+    return Z
 
 
 def _tangents(
@@ -840,8 +910,14 @@ def _tangents(
     )
 
 
-def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Toggles, Z=None):
-    """(r, 2n) rows ``length_a - ease * length_b`` linearised along the fitted tangents, and weights."""
+def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Toggles, Z=None, pinned_panels=()):
+    """(r, 2n) rows ``length_a - ease * length_b`` linearised along the fitted tangents, and weights.
+
+    Seams of panels with pinned vertices (``pinned_panels``) are left free: the pins
+    set that side's length where the user put its corners, and a length row that
+    cannot close its gap pushed vertices along the seam (folds 60 mm from a corner
+    dragged 15 mm on the skirt sample) or, retargeted, diverged.
+    """
     X = system.cache.get("fit_layout")
     if X is None or not system.seam_pairs:
         return None, None
@@ -856,7 +932,10 @@ def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Tog
         lb = float(np.linalg.norm(np.diff(X[cb], axis=0), axis=1).sum())
         name = f"{system.panels[e['panels'][0]].name}.{e['a'][1].name} / {system.panels[e['panels'][1]].name}.{e['b'][1].name}"
         key = (system.panels[e["panels"][0]].name, e["a"][1].name)
-        if abs(e["ease"] - 1.0) > MAX_EASE:
+        if set(e["panels"]) & set(pinned_panels):
+            free.add(key)
+            notes.append(f"seam {name}: a side has pinned corners, its length is left free")
+        elif abs(e["ease"] - 1.0) > MAX_EASE:
             free.add(key)
             notes.append(f"seam {name}: eased {e['ease']:.3f} (gathered), its length is left free")
         elif lb <= 0 or abs(la / lb / e["ease"] - 1.0) > MAX_EASE:
@@ -899,7 +978,7 @@ def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Tog
 class _Factor:
     """A factorised global matrix plus the pieces needed for its right-hand side."""
 
-    def __init__(self, system: System, weights: Weights, toggles: Toggles, fits: dict | None, stage: int):
+    def __init__(self, system: System, weights: Weights, toggles: Toggles, fits: dict | None, stage: int, pinned=()):
         from scipy.sparse.linalg import splu
 
         t0 = time.perf_counter()
@@ -909,8 +988,14 @@ class _Factor:
         dL = L.diagonal()
         for i, p in enumerate(system.panels):
             diag_scale[i] = dL[p.offset : p.offset + p.n].mean() if p.n else 1.0
-        self.pins = _pins(system)
-        self.pin_w = (_ws(weights) + weights.rigid) * diag_scale
+        self.pins = _pins(system, pinned)
+        self.pin_w = (_ws(weights) + weights.rigid) * diag_scale[_pinned_panels(system, self.pins)]
+        # User pins (corners dragged in the editor): their targets enter the right-hand side.
+        self.user_pins = np.asarray(pinned, dtype=np.int64)
+        self.pinned_panels = frozenset(_pinned_panels(system, self.user_pins).tolist())
+        self.user_pin_w = (
+            PIN_STIFFNESS * (_ws(weights) + weights.rigid) * diag_scale[_pinned_panels(system, self.user_pins)]
+        )
         # Proximal terms: the pins (gauge) and a tiny one on every unknown, so vertices
         # touched only by degenerate faces and unused control points stay put instead of
         # making the matrix singular.
@@ -919,6 +1004,7 @@ class _Factor:
             1e-9 * (_ws(weights) + weights.rigid) * float(np.mean(diag_scale) if len(diag_scale) else 1.0),
         )
         prox[self.pins] += self.pin_w
+        prox[self.user_pins] += self.user_pin_w
         self.C = self.S = None
         self.smooth = []
         self.groups = []
@@ -931,7 +1017,7 @@ class _Factor:
                 bj = np.concatenate([np.tile(ids, len(ids)) for ids, _ in smooth])
                 bv = np.concatenate([block.reshape(-1) for _, block in smooth])
                 K = K + sp.csr_matrix((bv, (bi, bj)), shape=K.shape)
-            S, ws, groups = _sym_selection(system, weights, toggles)
+            S, ws, groups = _sym_selection(system, weights, toggles, self.pinned_panels)
             if S.shape[0]:
                 K = K + S.T @ sp.diags(ws) @ S
             self.C, self.wc, self.smooth = C, wc, smooth
@@ -960,7 +1046,7 @@ class _Factor:
         """(Re)build the seam-length rows and their Woodbury factors; free segments'
         directions from layout ``Z`` (None: the stage-1 layout)."""
         if True:
-            rows, wl = _seam_length_rows(system, weights, fits, toggles, Z)
+            rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels)
             if rows is not None and rows.shape[0] and self.Cn is not None:
                 n = system.n_unknowns
                 Ct = rows.T.toarray()  # (2n, r)
@@ -1183,13 +1269,20 @@ def _energies(system, Z, J, R, T_s, weights, toggles, fac: _Factor | None) -> di
     return e
 
 
-def _factor(system: System, weights: Weights, toggles: Toggles, fits, stage: int, fits_key) -> _Factor:
-    key = (stage, tuple(weights.as_dict().values()), tuple(toggles.as_dict().values()) if stage == 2 else (), fits_key)
+def _factor(system: System, weights: Weights, toggles: Toggles, fits, stage: int, fits_key, pinned=()) -> _Factor:
+    # Pinned vertices change the matrix; their targets only the right-hand side.
+    key = (
+        stage,
+        tuple(weights.as_dict().values()),
+        tuple(toggles.as_dict().values()) if stage == 2 else (),
+        fits_key,
+        tuple(int(i) for i in pinned),
+    )
     cache = system.cache.setdefault("factors", {})
     if key not in cache:
         if len(cache) > 8:
             cache.clear()
-        cache[key] = _Factor(system, weights, toggles, fits, stage)
+        cache[key] = _Factor(system, weights, toggles, fits, stage, pinned)
     return cache[key]
 
 
@@ -1229,6 +1322,7 @@ def solve(
     start=None,
     stage1_iterations: int = STAGE1_ITERATIONS,
     stage2_iterations: int | None = None,
+    pins: dict | None = None,
 ):
     """Flatten every panel; a generator of :class:`SolveStep`, one per iteration.
 
@@ -1243,6 +1337,11 @@ def solve(
         the lines and splines are refitted from ``start``).
     stage1_iterations, stage2_iterations : int
         Defaults 5 and 15 (10 on a warm start).
+    pins : dict, optional
+        ``{vertex unknown: (u, v)}`` mm: vertices held at a place (a corner dragged
+        in the editor), by a stiff proximal term in stage 2 (see PIN_STIFFNESS).
+        A pinned panel has no other gauge, is moved rigidly onto its pins on a
+        cold start and is not turned upright at the end.
 
     Yields
     ------
@@ -1254,6 +1353,7 @@ def solve(
     t0 = time.perf_counter()
     failed: set[int] = set()
     any_constraint = any(toggles.as_dict().values())
+    pin_ids, pin_targets = _check_pins(system, pins)
     if start is None:
         Z = initial_layout(system)
         fac1 = _factor(system, weights, toggles, None, 1, None)
@@ -1264,6 +1364,8 @@ def solve(
             Z = Znew
             yield SolveStep(1, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         Z = _orient(system, Z)
+        if len(pin_ids):
+            Z = _align_pinned(system, Z, pin_ids, pin_targets)
         n2 = STAGE2_ITERATIONS if stage2_iterations is None else stage2_iterations
     else:
         Z0 = start if isinstance(start, np.ndarray) else np.concatenate([start.uv, start.control])
@@ -1291,9 +1393,9 @@ def solve(
         system.cache["fits_id"] = system.cache.get("fits_id", 0) + 1
     fits_key = system.cache["fits_id"]
     fac2 = (
-        _factor(system, weights, toggles, fits, 2, fits_key)
+        _factor(system, weights, toggles, fits, 2, fits_key, pin_ids)
         if any_constraint
-        else _factor(system, weights, toggles, None, 1, None)
+        else _factor(system, weights, toggles, None, 1, None, pin_ids)
     )
     e = None
     for it in range(n2):
@@ -1307,6 +1409,9 @@ def solve(
         extra = fac2.length_target_rhs(system, Z)
         if extra is not None:
             rhs = rhs + extra
+        if len(pin_ids):
+            # The proximal term holds pins where they are (prox * Z); pull them to their targets.
+            rhs[pin_ids] += fac2.user_pin_w[:, None] * (pin_targets - Z[pin_ids])
         Znew = _finite_or_previous(system, fac2.solve(rhs), Z, failed)
         e = _energies(system, Z, J, R, T_s, weights, toggles, fac2)
         Z = Znew
@@ -1315,7 +1420,12 @@ def solve(
     J = _jacobians(system, Z)
     R = _closest_rotations(J)
     e = _energies(system, Z, J, R, _stretch_targets(J, R), weights, toggles, fac2)
-    Z = _orient(system, Z)
+    upright = _orient(system, Z)
+    for i in np.unique(_pinned_panels(system, pin_ids)):
+        # Its pins fix where a pinned panel lies: turning it would take them off their targets.
+        block = _panel_unknowns(system.panels[i])
+        upright[block] = Z[block]
+    Z = upright
     e["failed_panels"] = [system.panels[i].name for i in sorted(failed)]
     system.cache.pop("factors_last", None)
     yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0, final=True)
