@@ -131,5 +131,6 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
         problems=tuple(system.problems)
         + tuple(system.cache.get("fit_problems", ()))
         + tuple(system.cache.get("sym_problems", ()))
-        + tuple(system.cache.get("seam_problems", ())),
+        + tuple(system.cache.get("seam_problems", ()))
+        + tuple(system.cache.get("flip_problems", ())),
     )

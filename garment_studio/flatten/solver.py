@@ -1235,6 +1235,96 @@ def initial_layout(system: System) -> np.ndarray:
     return _orient(system, Z)
 
 
+def _flipped_count(system: System, Z: np.ndarray, i: int) -> int:
+    p = system.panels[i]
+    Q = Z[p.offset + p.faces]
+    s = (Q[:, 1, 0] - Q[:, 0, 0]) * (Q[:, 2, 1] - Q[:, 0, 1]) - (Q[:, 1, 1] - Q[:, 0, 1]) * (Q[:, 2, 0] - Q[:, 0, 0])
+    return int(np.sum(~(s > 0)))
+
+
+def _restart_flipped(system: System, Z: np.ndarray, fac1, weights: Weights, failed: set, iterations: int):
+    """Stage 1 again, from the rotation-field start, for every panel that stage 1 left with inverted faces.
+
+    LSCM's scale drifts along long curved panels, and from a badly bent start the
+    local/global iterations stop in a local minimum with a kink and inverted
+    triangles (skirt_1004_001's circle-skirt front: 8 flips, 260 mm rms off its
+    true pattern).  The rotation-field start (:mod:`garment_studio.flatten.rotation_field`)
+    keeps every face's size and spreads the drape's curvature over the rotations,
+    and lands that panel upright with no flips (92 mm).  It is not the default:
+    on long thin strips (waistbands, flounces) it bends the strip along the
+    drape's curvature, further from their straight true patterns than LSCM
+    (corpus panels within 1.1x of libigl ARAP's truth rms: 95.7 % with LSCM
+    everywhere, 88.5 % with the rotation field everywhere).  A restarted panel
+    keeps whichever of the two results has fewer inverted faces.
+    """
+    from garment_studio.flatten.rotation_field import rotation_field_layout
+
+    bad = [i for i in range(len(system.panels)) if _flipped_count(system, Z, i)]
+    if not bad:
+        return Z
+    Zr = Z.copy()
+    restarted = []
+    for i in bad:
+        p = system.panels[i]
+        block = slice(p.offset, p.offset + p.n)
+        try:
+            uv = rotation_field_layout(p.V3, p.faces)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError):
+            uv = None
+        if uv is None:
+            continue
+        # Rigidly onto the current layout, so the gauge (and any user pin) stays near.
+        Q, ca, cb = _procrustes(Z[block], uv, reflect=False)
+        Zr[block] = ca + (uv - cb) @ Q.T
+        restarted.append(i)
+    if not restarted:
+        return Z
+    # Stage 1's matrix is block diagonal per panel: iterating all of them and keeping
+    # only the restarted panels' rows leaves the others exactly as they were.
+    for _ in range(iterations):
+        _, _, _, rhs = _iterate(system, Zr, fac1, weights, 1)
+        Zr = _finite_or_previous(system, fac1.solve(rhs), Zr, failed)
+    out = Z.copy()
+    for i in restarted:
+        p = system.panels[i]
+        if _flipped_count(system, Zr, i) < _flipped_count(system, Z, i):
+            out[p.offset : p.offset + p.n] = Zr[p.offset : p.offset + p.n]
+    return out
+
+
+def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
+    """Every panel's inverted or collapsed faces repaired locally, the outline held (see
+    :mod:`garment_studio.flatten.untangle`); what could not be repaired goes to the problems.
+
+    The last line of defence after stage 2 and after a warm re-solve: the
+    least-squares energy has no barrier against inversion, so a constraint or a
+    weight change can still fold a few triangles.
+    """
+    from garment_studio.flatten.untangle import repair_flips
+
+    notes = []
+    repaired = 0
+    for i, p in enumerate(system.panels):
+        if not _flipped_count(system, Z, i):
+            continue
+        fixed = np.zeros(p.n, dtype=bool)
+        fixed[p.outer] = True
+        for hole in p.holes:
+            fixed[hole] = True
+        block = slice(p.offset, p.offset + p.n)
+        uv, report = repair_flips(Z[block], p.faces, p.V3, fixed)
+        if np.all(np.isfinite(uv)) and report.bad_after < report.bad_before:
+            Z = Z.copy()
+            Z[block] = uv
+            repaired += report.bad_before - report.bad_after
+        left = _flipped_count(system, Z, i)
+        if left:
+            notes.append(f"panel {p.name!r}: {left} inverted triangle(s) could not be repaired")
+    system.cache["flip_problems"] = notes
+    system.cache["flips_repaired"] = repaired
+    return Z
+
+
 def _energies(system, Z, J, R, T_s, weights, toggles, fac: _Factor | None) -> dict:
     fw = system.face_weight
     n_p = max(len(system.panels), 1)
@@ -1363,6 +1453,7 @@ def solve(
             e = _energies(system, Z, J, R, T_s, weights, toggles, None)
             Z = Znew
             yield SolveStep(1, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
+        Z = _restart_flipped(system, Z, fac1, weights, failed, stage1_iterations)
         Z = _orient(system, Z)
         if len(pin_ids):
             Z = _align_pinned(system, Z, pin_ids, pin_targets)
@@ -1417,6 +1508,7 @@ def solve(
         Z = Znew
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
+    Z = _repair_flips(system, Z)
     J = _jacobians(system, Z)
     R = _closest_rotations(J)
     e = _energies(system, Z, J, R, _stretch_targets(J, R), weights, toggles, fac2)

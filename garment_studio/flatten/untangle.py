@@ -1,0 +1,287 @@
+"""Flip repair: make a flattened panel free of inverted triangles, touching only where it must.
+
+The local/global solver (ARAP plus the anisotropic stretch term) minimises a
+least-squares energy that has no barrier against inversion: on a crumpled drape
+(skirt_1004_001's front panel: median dihedral angle 17 degrees, 1 % of edges
+folded by more than 145 degrees) the optimum of that energy inverts a few
+triangles beside a sharp fold, and libigl's ARAP does the same.  A cutting-room
+pattern must have none, so after the solve:
+
+1. The flipped (or collapsed) faces are grown by a few rings of faces into a
+   repair region.  Every vertex of the region that touches a face outside it,
+   and every outline vertex (held on its line or spline), keeps its place.
+2. The free vertices get a Tutte embedding (each a convex combination of its
+   neighbours: mean-value weights of the 3D one-ring, else uniform), which is
+   flip-free when the fixed ring around them is a convex enough polygon; where
+   it is not, the region grows and step 2 is tried again.
+3. From that flip-free start, a few SLIM iterations (Rabinovich et al. 2017) of
+   the symmetric Dirichlet energy, whose barrier keeps every face from
+   collapsing, with a line search that never crosses an inversion
+   (Smith and Schaefer 2015), bring the region back close to isometric.
+
+Pure functions over arrays: ``uv`` (n, 2) and the draped ``V3`` (n, 3) in mm,
+``faces`` (m, 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+# A face whose pattern area is below this share of its 3D area counts as collapsed
+# and is repaired with the flipped ones (a sliver is no better for a cutting room).
+COLLAPSED_SHARE = 1e-3
+# Rings of faces added around the bad faces at first, and per retry.
+START_RINGS = 2
+RING_STEP = 2
+MAX_RINGS = 16
+SLIM_ITERATIONS = 30
+
+
+@dataclass(frozen=True)
+class RepairReport:
+    bad_before: int
+    bad_after: int
+    region_faces: int
+    rings: int
+    moved_mm: float  # largest vertex displacement
+
+
+def signed_areas(uv: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m,) signed pattern area of every face (positive: counter-clockwise, the 3D orientation)."""
+    Q = uv[faces]
+    return 0.5 * (
+        (Q[:, 1, 0] - Q[:, 0, 0]) * (Q[:, 2, 1] - Q[:, 0, 1]) - (Q[:, 1, 1] - Q[:, 0, 1]) * (Q[:, 2, 0] - Q[:, 0, 0])
+    )
+
+
+def bad_faces(uv: np.ndarray, faces: np.ndarray, area3: np.ndarray) -> np.ndarray:
+    """(m,) bool: faces that are inverted or collapsed below COLLAPSED_SHARE of their 3D area."""
+    a = signed_areas(uv, faces)
+    return ~(a > COLLAPSED_SHARE * area3)
+
+
+def _jacobians(X: np.ndarray, faces: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """(m, 2, 2) J[f, c, d]: derivative of pattern coordinate c along rest axis d."""
+    return np.einsum("mkc,mkd->mcd", X[faces], D)
+
+
+def _sym_dirichlet(J: np.ndarray, w: np.ndarray) -> float:
+    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+    if np.any(det[w > 0] <= 0):
+        return np.inf
+    fro = np.sum(J**2, axis=(1, 2))
+    safe = np.where(det > 0, det, 1.0)
+    # ||J^-1||_F^2 = ||J||_F^2 / det^2 for a 2x2 matrix.
+    return float(np.sum(w * (fro + fro / safe**2)))
+
+
+def _max_step(X: np.ndarray, dX: np.ndarray, faces: np.ndarray) -> float:
+    """Largest t with every face of ``X + t dX`` keeping its orientation (roots of the area quadratic)."""
+    P, dP = X[faces], dX[faces]
+    e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+    d1, d2 = dP[:, 1] - dP[:, 0], dP[:, 2] - dP[:, 0]
+
+    def cross(a, b):
+        return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+    c0 = cross(e1, e2)
+    c1 = cross(e1, d2) + cross(d1, e2)
+    c2 = cross(d1, d2)
+    t = np.full(len(faces), np.inf)
+    lin = np.abs(c2) < 1e-14 * np.maximum(np.abs(c0), 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tl = -c0 / c1
+        t = np.where(lin & (tl > 0), tl, t)
+        disc = c1**2 - 4 * c2 * c0
+        sq = np.sqrt(np.where(disc >= 0, disc, 0.0))
+        for r in ((-c1 - sq) / (2 * c2), (-c1 + sq) / (2 * c2)):
+            t = np.where(~lin & (disc >= 0) & (r > 0) & (r < t), r, t)
+    return float(np.min(t)) if len(t) else np.inf
+
+
+def _gradients(V3: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 3, 2) gradient coefficients into each face's 3D rest frame, and (m,) areas (0: degenerate)."""
+    from garment_studio.flatten.rotation_field import face_frames
+
+    Q, area = face_frames(V3, faces)
+    E = np.stack([Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]], axis=2)  # (m, 2, 2) columns q1, q2
+    det = E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0]
+    ok = (area > 0) & (np.abs(det) > 0)
+    det = np.where(ok, det, 1.0)
+    Einv = (
+        np.stack([np.stack([E[:, 1, 1], -E[:, 0, 1]], -1), np.stack([-E[:, 1, 0], E[:, 0, 0]], -1)], -2)
+        / det[:, None, None]
+    )
+    base = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    D = np.einsum("kj,mjd->mkd", base, Einv)
+    D[~ok] = 0.0
+    return D, np.where(ok, area, 0.0)
+
+
+def _mean_value_weights(V3: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
+    """(n, n) Floater's mean-value weights of the 3D one-rings: positive, and exact on a flat mesh."""
+    from garment_studio.flatten.rotation_field import face_frames
+
+    n = len(V3)
+    Q, _ = face_frames(V3, faces)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i = faces[:, k]
+        a = Q[:, (k + 1) % 3] - Q[:, k]
+        b = Q[:, (k + 2) % 3] - Q[:, k]
+        la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(la * lb, 1e-300)
+        t = np.tan(0.5 * np.arccos(np.clip(cos, -1.0, 1.0)))  # half the corner angle at i
+        rows += [i, i]
+        cols += [faces[:, (k + 1) % 3], faces[:, (k + 2) % 3]]
+        vals += [t / np.maximum(la, 1e-300), t / np.maximum(lb, 1e-300)]
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+def _tutte(X: np.ndarray, faces: np.ndarray, free: np.ndarray, weights: sp.csr_matrix | None = None) -> np.ndarray:
+    """Free vertices at a convex combination of their neighbours (``weights``, else uniform), the rest fixed."""
+    n = len(X)
+    if weights is None:
+        e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        A = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+        A = A + A.T
+    else:
+        A = weights
+    L = sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A
+    fi = np.flatnonzero(free)
+    fx = np.flatnonzero(~free)
+    Lff = L[fi][:, fi].tocsc()
+    rhs = -(L[fi][:, fx] @ X[fx])
+    out = X.copy()
+    out[fi] = np.column_stack([spsolve(Lff, rhs[:, c]) for c in range(2)])
+    return out
+
+
+def _slim(X, faces, D, w, free, iterations):
+    """SLIM iterations of the symmetric Dirichlet energy over the free vertices, flip-free."""
+    n = len(X)
+    fi = np.flatnonzero(free)
+    col = -np.ones(n, dtype=np.int64)
+    col[fi] = np.arange(len(fi))
+    m = len(faces)
+    E = _sym_dirichlet(_jacobians(X, faces, D), w)
+    for _ in range(iterations):
+        J = _jacobians(X, faces, D)
+        U, s, Vt = np.linalg.svd(J)
+        s = np.maximum(s, 1e-12)
+        R = U @ Vt  # det J > 0, so U Vt is a rotation
+        # SLIM's weights for f(s) = s^2 + s^-2: sqrt(f'(s) / (2 (s - 1))).
+        ws = np.sqrt((s + 1) * (s**2 + 1) / s**3)
+        W = np.einsum("mij,mj,mkj->mik", U, ws, U)
+        target = W @ R  # (m, 2, 2) rows a, columns d
+        # Rows (f, a, d): sum_c W[a, c] sum_k D[f, k, d] x[F[f, k], c] = target[f, a, d].
+        coef = np.einsum("mac,mkd->madkc", W, D)  # (m, 2, 2, 3, 2)
+        rows = np.broadcast_to(np.arange(4 * m).reshape(m, 2, 2, 1, 1), coef.shape)
+        vert = np.broadcast_to(faces[:, None, None, :, None], coef.shape)
+        c_ = np.broadcast_to(np.arange(2).reshape(1, 1, 1, 1, 2), coef.shape)
+        sw = np.sqrt(np.repeat(w, 4))
+        A = sp.csr_matrix((coef.reshape(-1), (rows.reshape(-1), (c_ * n + vert).reshape(-1))), shape=(4 * m, 2 * n))
+        A = sp.diags(sw) @ A
+        b = sw * target.reshape(-1)
+        fcols = np.concatenate([fi, n + fi])
+        xcols = np.setdiff1d(np.arange(2 * n), fcols)
+        xall = X.T.reshape(-1)
+        Af, Ax = A[:, fcols], A[:, xcols]
+        rhs = Af.T @ (b - Ax @ xall[xcols])
+        M = (Af.T @ Af).tocsc() + sp.identity(len(fcols), format="csc") * 1e-12 * (Af.multiply(Af)).sum()
+        sol = spsolve(M, rhs)
+        Xn = X.copy()
+        Xn[fi, 0] = sol[: len(fi)]
+        Xn[fi, 1] = sol[len(fi) :]
+        dX = Xn - X
+        t = min(1.0, 0.8 * _max_step(X, dX, faces))
+        while t > 1e-8:
+            En = _sym_dirichlet(_jacobians(X + t * dX, faces, D), w)
+            if En < E:
+                break
+            t *= 0.5
+        if t <= 1e-8:
+            break
+        X = X + t * dX
+        done = (E - En) < 1e-6 * E
+        E = En
+        if done:
+            break
+    return X
+
+
+def repair_flips(
+    uv: np.ndarray,
+    faces: np.ndarray,
+    V3: np.ndarray,
+    fixed: np.ndarray,
+    iterations: int = SLIM_ITERATIONS,
+) -> tuple[np.ndarray, RepairReport]:
+    """``uv`` with its flipped and collapsed faces repaired, and what was done.
+
+    Parameters
+    ----------
+    uv : (n, 2)
+        The panel's layout (mm).
+    faces : (m, 3)
+    V3 : (n, 3)
+        The panel's draped vertices (mm): the rest shape of every face.
+    fixed : (n,) bool
+        Vertices that must not move (the outline, held on its lines and splines).
+    """
+    D, area3 = _gradients(V3, faces)
+    uv = np.asarray(uv, dtype=np.float64)
+    bad = bad_faces(uv, faces, area3)
+    n_bad = int(bad.sum())
+    if n_bad == 0:
+        return uv, RepairReport(0, 0, 0, 0, 0.0)
+    n = len(uv)
+    m = len(faces)
+    VF = sp.csr_matrix((np.ones(3 * m), (faces.reshape(-1), np.repeat(np.arange(m), 3))), shape=(n, m))
+    FV = VF.T.tocsr()
+    region = bad.copy()
+    rings = 0
+    best = (n_bad, uv, 0, 0)
+    for target in range(START_RINGS, MAX_RINGS + 1, RING_STEP):
+        while rings < target:
+            verts = np.asarray(VF @ region.astype(np.float64)).ravel() > 0
+            region = np.asarray(FV @ verts.astype(np.float64)).ravel() > 0
+            rings += 1
+        in_region = np.asarray(VF @ region.astype(np.float64)).ravel() > 0
+        touches_outside = np.asarray(VF @ (~region).astype(np.float64)).ravel() > 0
+        free = in_region & ~touches_outside & ~fixed
+        if not free.any():
+            continue
+        rf = np.flatnonzero(region)
+        # Work on the region alone: its faces and the vertices they use.
+        used = np.unique(faces[rf])
+        local = -np.ones(n, dtype=np.int64)
+        local[used] = np.arange(len(used))
+        Fr = local[faces[rf]]
+        fr = free[used]
+        # Mean-value weights of the 3D one-rings first: they reproduce a flat region
+        # exactly, so they stay flip-free inside a curved band where the uniform
+        # weights of Tutte's theorem (flip-free only inside a convex ring) fold it.
+        for weights in (_mean_value_weights(V3[used], Fr), None):
+            Xr = _tutte(uv[used], Fr, fr, weights)
+            if not np.any(bad_faces(Xr, Fr, area3[rf])):
+                break
+        else:
+            continue
+        w = np.where(np.abs(D[rf]).sum(axis=(1, 2)) > 0, area3[rf], 0.0)
+        Xr = _slim(Xr, Fr, D[rf], w, fr, iterations)
+        out = uv.copy()
+        out[used] = Xr
+        left = int(bad_faces(out, faces, area3).sum())
+        if left < best[0]:
+            best = (left, out, int(region.sum()), rings)
+        if left == 0:
+            break
+    left, out, size, used_rings = best
+    moved = float(np.max(np.linalg.norm(out - uv, axis=1))) if left < n_bad else 0.0
+    return out, RepairReport(n_bad, left, size, used_rings, moved)

@@ -1,0 +1,117 @@
+"""Flip-free flattening: the rotation-field start, the stage-1 restart and the final flip repair."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from garment_studio.flatten import metrics
+from garment_studio.flatten.rotation_field import rotation_field_layout
+from garment_studio.flatten.solver import (
+    Toggles,
+    Weights,
+    _factor,
+    _flipped_count,
+    _restart_flipped,
+    initial_layout,
+    prepare,
+    run,
+)
+from garment_studio.flatten.untangle import repair_flips
+from garment_studio.mesh.garment import Garment
+from garment_studio.mesh.procedural import flat_panel, grid
+from garment_studio.mesh.topology import boundary_loops
+
+
+def _ring_sector(sweep_deg=330.0, r_in=150.0, r_out=300.0, n_around=80, n_across=8):
+    """(flat (n, 2), faces) a nearly closed annular sector (a circle-skirt panel), in mm."""
+    uv, faces = grid(n_around, n_across)
+    theta = np.radians(sweep_deg) * uv[:, 0]
+    r = r_in + (r_out - r_in) * uv[:, 1]
+    flat = np.column_stack([r * np.cos(theta), r * np.sin(theta)])
+    # grid() faces are counter-clockwise in (u, v); theta grows with u and r with v,
+    # which turns them clockwise in the plane: flip them to keep the 3D orientation.
+    return flat, faces[:, ::-1].copy()
+
+
+def _wrap_on_cylinder(flat, radius=90.0):
+    """An isometric 3D drape of a flat layout: rolled around a vertical cylinder."""
+    x, y = flat[:, 0], flat[:, 1]
+    return np.column_stack([radius * np.sin(x / radius), y, radius * np.cos(x / radius)])
+
+
+def _rigid_rms(A, B):
+    R, t = metrics._kabsch(A, B, reflect=False)
+    return float(np.sqrt(np.mean(np.sum((A - (B @ R.T + t)) ** 2, axis=1))))
+
+
+def test_rotation_field_layout_recovers_a_developable_ring():
+    flat, faces = _ring_sector()
+    V3 = _wrap_on_cylinder(flat)
+    uv = rotation_field_layout(V3, faces)
+    assert uv is not None and np.all(np.isfinite(uv))
+    assert metrics.flipped_faces(uv, faces) == 0
+    # Every face keeps its size: the ring comes back as the ring, not bent or shrunk.
+    assert _rigid_rms(flat, uv) < 0.01 * 300.0
+    assert not metrics.outline_self_intersects(uv[boundary_loops(faces)[0]])
+
+
+def test_stage1_restart_replaces_a_panel_left_with_inverted_faces():
+    flat, faces = _ring_sector(n_around=60, n_across=6)
+    V3 = _wrap_on_cylinder(flat)
+    g = Garment(V3, faces, labels=np.zeros(len(faces), dtype=np.int64), label_names=("ring",), units="mm")
+    system = prepare(g)
+    Z = initial_layout(system)
+    p = system.panels[0]
+    # A layout that stage 1 could not have fixed: the panel mirrored, every face inverted.
+    Z[p.offset : p.offset + p.n] *= np.array([-1.0, 1.0])
+    assert _flipped_count(system, Z, 0) == len(faces)
+    fac1 = _factor(system, Weights(), Toggles(), None, 1, None)
+    out = _restart_flipped(system, Z, fac1, Weights(), set(), 5)
+    assert _flipped_count(system, out, 0) == 0
+    assert _rigid_rms(flat[p.vmap], out[p.offset : p.offset + p.n]) < 0.01 * 300.0
+
+
+def test_repair_flips_untangles_locally_and_keeps_the_outline():
+    g = flat_panel(units="mm", width=400.0, height=600.0, n=16)
+    system = prepare(g)
+    p = system.panels[0]
+    uv = p.V3[:, :2].copy()
+    fixed = np.zeros(p.n, dtype=bool)
+    fixed[p.outer] = True
+    tangled = uv.copy()
+    rng = np.random.default_rng(1)
+    for v in rng.choice(np.flatnonzero(~fixed), 3, replace=False):
+        nb = np.unique(p.faces[(p.faces == v).any(axis=1)])
+        nb = nb[(nb != v) & ~fixed[nb]]
+        tangled[v] = uv[v] + 2.5 * (uv[nb[0]] - uv[v])  # pushed past a neighbour
+    assert metrics.flipped_faces(tangled, p.faces) > 0
+    out, report = repair_flips(tangled, p.faces, p.V3, fixed)
+    assert metrics.flipped_faces(out, p.faces) == 0 and report.bad_after == 0
+    assert np.array_equal(out[fixed], tangled[fixed])
+    # Only the tangled neighbourhood moved, and it went back to (nearly) the exact flat layout.
+    assert np.max(np.linalg.norm(out - uv, axis=1)) < 0.5
+    assert report.region_faces < 0.5 * len(p.faces)
+
+
+def test_a_solve_from_a_tangled_start_ends_without_flips():
+    flat, faces = _ring_sector(n_around=60, n_across=6)
+    g = Garment(
+        _wrap_on_cylinder(flat), faces, labels=np.zeros(len(faces), dtype=np.int64), label_names=("ring",), units="mm"
+    )
+    system = prepare(g)
+    first = run(system, toggles=Toggles.none())
+    p = system.panels[0]
+    start = np.concatenate([first.uv, first.control])
+    uv = start[p.offset : p.offset + p.n]
+    outline = np.zeros(p.n, dtype=bool)
+    outline[p.outer] = True
+    inner = np.flatnonzero(~outline)
+    for v in inner[:: len(inner) // 3][:3]:  # three local tangles, far apart
+        nb = np.unique(p.faces[(p.faces == v).any(axis=1)])
+        nb = nb[(nb != v) & ~outline[nb]]
+        uv[v] = uv[v] + 2.5 * (uv[nb[0]] - uv[v])
+    assert metrics.flipped_faces(uv, p.faces) > 0
+    step = run(system, toggles=Toggles.none(), start=start, stage2_iterations=1)
+    assert metrics.flipped_faces(step.uv[p.offset : p.offset + p.n], p.faces) == 0
+    assert system.cache["flips_repaired"] > 0
+    assert not system.cache["flip_problems"]
