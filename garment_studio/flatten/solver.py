@@ -88,6 +88,14 @@ SEAM_LENGTH_SCALE = 100.0
 # both sides are), so they are softer: a 1 mm residual on a 0.5 m piece still
 # costs about as much as the whole piece's stretch.
 SYM_STIFFNESS = 0.1
+# Inner (one panel's own) symmetry is linear instead: the key nodes of mirrored
+# segments reflect through an axis whose direction is fitted after stage 1 and whose
+# offset is free, as stiff as the straight lines.  Refitted targets froze the key
+# nodes wherever the first stage-2 step put them (their target is the symmetric
+# average of where they are): with the long sides of a flared gore held straight
+# that left dress_2002_004's skirt_panel_5 4 % too wide at the waist (D 0.0104
+# without symmetry, 0.0316 with it, still 0.0297 after 60 iterations).
+SYM_LINEAR_STIFFNESS = 1.0
 # A "straight" segment bending more than this share of its length after stage 1 is
 # left free: straightening it pulls the piece off its true pattern.  Measured on the
 # whole corpus (28 garments, 202 panels without darts), the bend comes from the
@@ -763,7 +771,8 @@ def _consistent_pairs(system: System, entries: list, with_cp: bool, kind: str, X
 
 
 def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_panels=frozenset()):
-    """Selection rows for every symmetry key node, with weights; and the groups for targets.
+    """Selection rows for every symmetry key node, with weights; the groups for targets; and the
+    linear rows of inner symmetry (see :func:`_inner_symmetry_rows`), with weights.
 
     A panel with pinned vertices (``pinned_panels``) is not held to its own mirror
     symmetry: a corner dragged away from its mirror image breaks it on purpose, and
@@ -793,6 +802,7 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
     if toggles.mirror and weights.sym > 0:
         for e in system.cross_pairs:
             by_group.setdefault(("mirror", e["panels"]), []).append(e)
+    linear: list[tuple] = []  # (A ids, B ids, axis normal, row weight) of inner groups
     for (kind, (ia, ib)), entries in by_group.items():
         entries, nodes, why = _consistent_pairs(system, entries, with_cp, kind, X)
         dropped += why
@@ -801,6 +811,10 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
         A = np.concatenate([n[0] for n in nodes])
         B = np.concatenate([n[1] for n in nodes])
         ref2 = min(system.panels[ia].ref, system.panels[ib].ref) ** 2
+        if kind == "inner" and X is not None:
+            _, normal = _reflect_fit(X[A], X[B])
+            linear.append((A, B, normal, weights.sym * SYM_LINEAR_STIFFNESS / (ref2 * len(A))))
+            continue
         nw = weights.sym * SYM_STIFFNESS / (ref2 * len(A))
         groups.append((kind, A, B, 1.0))
         idx += [*A, *B]
@@ -820,7 +834,39 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
     S = sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, system.n_unknowns)
     )
-    return S, np.asarray(w, dtype=np.float64), groups
+    Csym, wsym = _inner_symmetry_rows(system, linear)
+    return S, np.asarray(w, dtype=np.float64), groups, Csym, wsym
+
+
+def _inner_symmetry_rows(system: System, groups: list) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(r, 2 n_unknowns) rows, target 0, that reflect each group's key nodes A onto B, and their weights.
+
+    With the axis direction (unit normal ``n``, tangent ``t``) fixed, ``A_k`` is the
+    mirror image of ``B_k`` through some axis ``n . x = d`` exactly when
+    ``t . (A_k - B_k) = 0`` for every pair and ``n . (A_k + B_k)`` (= 2 d) is the
+    same for every pair: linear rows, whatever the offset ``d``.
+    """
+    n = system.n_unknowns
+    rows, cols, vals, w = [], [], [], []
+    r = 0
+    for A, B, normal, weight in groups:
+        tangent = np.array([-normal[1], normal[0]])
+        for k in range(len(A)):
+            for d in (0, 1):
+                rows += [r, r]
+                cols += [d * n + int(A[k]), d * n + int(B[k])]
+                vals += [tangent[d], -tangent[d]]
+            w.append(weight)
+            r += 1
+            if k == 0:
+                continue
+            for d in (0, 1):
+                rows += [r] * 4
+                cols += [d * n + int(A[k]), d * n + int(B[k]), d * n + int(A[0]), d * n + int(B[0])]
+                vals += [normal[d], normal[d], -normal[d], -normal[d]]
+            w.append(weight)
+            r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 2 * n)), np.asarray(w, dtype=np.float64)
 
 
 def _pins(system: System, pinned=()):
@@ -1008,6 +1054,7 @@ class _Factor:
         self.C = self.S = None
         self.smooth = []
         self.groups = []
+        self.Csym, self.wsym = None, None
         if stage == 2 and fits is not None:
             C, wc, smooth, Cn, wn = _constraint_rows(system, weights, toggles, fits)
             if C.shape[0]:
@@ -1017,20 +1064,25 @@ class _Factor:
                 bj = np.concatenate([np.tile(ids, len(ids)) for ids, _ in smooth])
                 bv = np.concatenate([block.reshape(-1) for _, block in smooth])
                 K = K + sp.csr_matrix((bv, (bi, bj)), shape=K.shape)
-            S, ws, groups = _sym_selection(system, weights, toggles, self.pinned_panels)
+            S, ws, groups, Csym, wsym = _sym_selection(system, weights, toggles, self.pinned_panels)
             if S.shape[0]:
                 K = K + S.T @ sp.diags(ws) @ S
             self.C, self.wc, self.smooth = C, wc, smooth
             self.S, self.ws, self.groups = S, ws, groups
+            if Csym.shape[0]:
+                self.Csym, self.wsym = Csym, wsym
         self.prox = prox
         K = K + sp.diags(prox)
         # Straight lines constrain each vertex across the line only, which couples u and
         # v: then u and v are solved together, one (2n, 2n) system instead of two.
         self.Cn, self.wn = None, None
         self.n = system.n_unknowns
-        if stage == 2 and fits is not None and Cn.shape[0]:
+        if stage == 2 and fits is not None and (Cn.shape[0] or self.Csym is not None):
             self.Cn, self.wn = Cn, wn
             K = sp.block_diag([K, K]) + Cn.T @ sp.diags(wn) @ Cn
+            if self.Csym is not None:
+                # Inner symmetry rows reflect through an axis: they couple u and v too.
+                K = K + self.Csym.T @ sp.diags(self.wsym) @ self.Csym
         K = K.tocsc()
         # Symmetric positive definite: a symmetric ordering and no pivoting halve the fill.
         self.lu = splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
@@ -1347,6 +1399,9 @@ def _energies(system, Z, J, R, T_s, weights, toggles, fac: _Factor | None) -> di
         if fac.S is not None and fac.S.shape[0]:
             T = _sym_targets(fac.groups, Z)
             e["sym"] = float(np.sum(fac.ws * np.sum((fac.S @ Z - T) ** 2, axis=1))) / max(weights.sym, 1e-300) / n_p
+        if fac.Csym is not None:
+            res = fac.Csym @ Z.T.reshape(-1)
+            e["sym"] += float(np.sum(fac.wsym * res**2)) / max(weights.sym, 1e-300) / n_p
         if fac.L_rows is not None:
             res = fac.Cx @ Z[:, 0] + fac.Cy @ Z[:, 1]
             e["sym"] += float(np.sum(fac.wl * res**2)) / max(weights.sym, 1e-300) / n_p
