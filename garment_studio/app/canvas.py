@@ -51,32 +51,88 @@ class PatternCanvas(QtWidgets.QGraphicsView):
     """QGraphicsView of the pattern; wheel zooms, drag pans, ``fit()`` frames all panels.
 
     ``panel_clicked(name)`` when a panel is clicked (None on empty space).
+    Editing: drag a corner (the dots) to move it; right-click a segment for its
+    kind, split and merge (S and M do the same for the segment under the mouse).
     """
 
     panel_clicked = QtCore.Signal(object)
     measured = QtCore.Signal(float)  # millimetres, from the measuring tool (Shift + drag)
     segment_kind_requested = QtCore.Signal(str, str, str)  # PSG panel, segment, new kind
+    # Outline (label) name, garment vertex, target (u, v) mm in the solver's frame of that panel.
+    corner_dragged = QtCore.Signal(str, int, float, float)
+    split_requested = QtCore.Signal(str, str, int)  # PSG panel, segment, garment vertex
+    merge_requested = QtCore.Signal(str, str, str)  # PSG panel, segment, its neighbour
+    release_pins_requested = QtCore.Signal(str)  # PSG panel
+
+    def _segment_hit(self, pos: QtCore.QPoint):
+        """(outline name, PSG panel, segment, local vertex ids) of the outline segment under view pixel ``pos``."""
+        for item in self.items(QtCore.QRect(pos.x() - 4, pos.y() - 4, 9, 9)):
+            name, seg_name, pname = item.data(0), item.data(1), item.data(2)
+            if isinstance(pname, str) and isinstance(seg_name, str) and name in self._items:
+                for seg_item, ids, seg in self._items[name]["segments"]:
+                    if seg_item is item:
+                        return name, pname, seg, ids
+        return None
 
     def segment_at(self, pos: QtCore.QPoint):
         """(PSG panel, segment name, kind) of the outline segment under view pixel ``pos``, or None."""
-        for item in self.items(QtCore.QRect(pos.x() - 4, pos.y() - 4, 9, 9)):
-            pname, seg_name = item.data(2), item.data(1)
-            if isinstance(pname, str) and isinstance(seg_name, str) and self.psg is not None:
-                try:
-                    return pname, seg_name, self.psg.segment(pname, seg_name).kind
-                except KeyError:
-                    return None
-        return None
+        hit = self._segment_hit(pos)
+        if hit is None or self.psg is None:
+            return None
+        _, pname, seg, _ = hit
+        try:
+            return pname, seg.name, self.psg.segment(pname, seg.name).kind
+        except KeyError:
+            return None
+
+    def split_vertex_at(self, pos: QtCore.QPoint):
+        """(PSG panel, segment, garment vertex): the inner boundary vertex of the segment under ``pos`` nearest to it."""
+        hit = self._segment_hit(pos)
+        if hit is None:
+            return None
+        name, pname, seg, ids = hit
+        if len(ids) < 3 or name not in self.placed:
+            return None
+        p = self.mapToScene(pos)
+        inner = np.asarray(ids[1:-1])
+        k = int(np.argmin(np.linalg.norm(self.placed[name][inner] - [p.x(), -p.y()], axis=1)))
+        return pname, seg.name, int(self.outlines[name].vertex_map[inner[k]])
+
+    def segment_actions(self, pos: QtCore.QPoint) -> list[tuple[str, object]]:
+        """The edits offered for the segment under view pixel ``pos``: (text, callable) pairs."""
+        from garment_studio.flatten.edits import neighbour
+
+        hit = self.segment_at(pos)
+        if hit is None:
+            return []
+        pname, seg_name, kind = hit
+        other = "curve" if kind == "straight" else "straight"
+        actions = [
+            (f"Make {pname} / {seg_name} a {other}", lambda: self.segment_kind_requested.emit(pname, seg_name, other))
+        ]
+        split = self.split_vertex_at(pos)
+        if split is not None:
+            actions.append((f"Split {pname} / {seg_name} here (S)", lambda: self.split_requested.emit(*split)))
+        for step, label in ((1, "next"), (-1, "previous")):
+            nb = neighbour(self.psg, pname, seg_name, step)
+            if nb != seg_name:
+                actions.append(
+                    (
+                        f"Merge {pname} / {seg_name} with the {label} segment {nb}" + (" (M)" if step == 1 else ""),
+                        lambda nb=nb: self.merge_requested.emit(pname, seg_name, nb),
+                    )
+                )
+        if any(p == pname for p, _ in self.pins):
+            actions.append((f"Release the pinned corners of {pname}", lambda: self.release_pins_requested.emit(pname)))
+        return actions
 
     def contextMenuEvent(self, event):  # noqa: N802
-        hit = self.segment_at(event.pos())
-        if hit is None:
+        actions = self.segment_actions(event.pos())
+        if not actions:
             return
-        pname, seg_name, kind = hit
         menu = QtWidgets.QMenu(self)
-        other = "curve" if kind == "straight" else "straight"
-        action = menu.addAction(f"Make {pname} / {seg_name} a {other}")
-        action.triggered.connect(lambda: self.segment_kind_requested.emit(pname, seg_name, other))
+        for text, fn in actions:
+            menu.addAction(text).triggered.connect(fn)
         menu.exec(event.globalPos())
 
     def __init__(self, parent=None):
@@ -102,6 +158,11 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self.names: tuple[str, ...] = ()
         self.psg = None
         self.placed: dict[str, np.ndarray] = {}  # panel -> (k, 2) uv as drawn (mm, layout offset applied)
+        self.offsets: dict[str, np.ndarray] = {}  # panel -> solver uv minus drawn uv
+        # Panels whose offset stays as it was when a corner was dragged, so the corner lands where it was dropped.
+        self._held_offsets: dict[str, np.ndarray] = {}
+        self.pins: set[tuple[str, int]] = set()  # (PSG panel, garment vertex) of pinned corners
+        self._drag = None
         self.set_message("Open a garment to start")
 
     # ------------------------------------------------------------ API
@@ -131,14 +192,20 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self._items = {}
         self._slots = {}
         self.placed = {}
+        self.offsets = {}
+        self._held_offsets = {}
         self._auto_fit = True
 
-    def set_geometry(self, garment, outlines: dict, psg, names=None) -> None:
+    def set_geometry(self, garment, outlines: dict, psg, names=None, keep_layout: bool = False) -> None:
         """New panels (after segmentation or label edits): drop the drawing and the layout.
 
         ``names`` is the full label name table, so colours match the 3D view's.
+        ``keep_layout``: the same panels with new segments (a 2D edit): they stay where they are drawn.
         """
+        layout = (self._slots, self._held_offsets, self._auto_fit)
         self.clear_pattern()
+        if keep_layout:
+            self._slots, self._held_offsets, self._auto_fit = layout
         self.names = tuple(names) if names is not None else tuple(outlines)
         self.garment, self.outlines, self.psg = garment, outlines, psg
         from garment_studio.app.core_bridge import psg_panel_names
@@ -159,6 +226,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         table = self.names if set(names) <= set(self.names) else tuple(names)
         colors = dict(zip(table, panel_rgb(table), strict=True))
         offsets = self._layout(frame, names)
+        offsets.update({n: o for n, o in self._held_offsets.items() if n in offsets})
+        self.offsets = offsets
         for name in names:
             uv = np.asarray(frame.uvs[name], dtype=np.float64)
             placed = uv - offsets[name]
@@ -278,9 +347,13 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                 item.setToolTip(f"{name} / {seg.name}: {seg.kind}{' (open edge)' if seg.open_edge else ''}")
                 items["segments"].append((item, ids, seg))
                 for end in (ids[0], ids[-1]):
-                    dot = scene.addEllipse(-3, -3, 6, 6, QtGui.QPen(QtCore.Qt.black), QtGui.QBrush(QtCore.Qt.white))
+                    dot = scene.addEllipse(-4, -4, 8, 8, QtGui.QPen(QtCore.Qt.black), QtGui.QBrush(QtCore.Qt.white))
                     dot.setFlag(QtWidgets.QGraphicsItem.ItemIgnoresTransformations)
                     dot.setZValue(4)
+                    dot.setData(0, name)
+                    dot.setData(3, int(end))  # panel-local vertex: a corner to drag
+                    dot.setCursor(QtCore.Qt.SizeAllCursor)
+                    dot.setToolTip(f"{name}: corner (drag to move it)")
                     items["dots"].append((dot, int(end)))
         else:
             pen = QtGui.QPen(QtGui.QColor(40, 40, 40), 1.5)
@@ -306,8 +379,11 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         items["fill"].setPath(path)
         for item, ids, _ in items["segments"]:
             item.setPath(_path(uv[ids], closed=False, max_points=thin))
+        pname = items["pname"]
         for dot, vid in items["dots"]:
             dot.setPos(float(uv[vid, 0]), float(-uv[vid, 1]))
+            pinned = (pname, int(outline.vertex_map[vid])) in self.pins
+            dot.setBrush(QtGui.QBrush(QtGui.QColor(210, 30, 30) if pinned else QtCore.Qt.white))
         for item in items["extras"]:
             self.scene().removeItem(item)
             items["all"].remove(item)
@@ -469,17 +545,65 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self._ruler_text.setPos((a + b) / 2)
         return length
 
+    def corner_at(self, pos: QtCore.QPoint):
+        """(outline name, panel-local vertex, dot item) of the corner under view pixel ``pos``, or None."""
+        for item in self.items(QtCore.QRect(pos.x() - 5, pos.y() - 5, 11, 11)):
+            name, vid = item.data(0), item.data(3)
+            if isinstance(name, str) and isinstance(vid, int) and name in self.offsets:
+                return name, vid, item
+        return None
+
+    def corner_scene_pos(self, name: str, vertex: int) -> QtCore.QPointF:
+        """Where garment vertex ``vertex`` of panel ``name`` is drawn (scene coordinates)."""
+        local = int(np.flatnonzero(self.outlines[name].vertex_map == vertex)[0])
+        u, v = self.placed[name][local]
+        return QtCore.QPointF(float(u), float(-v))
+
+    def _finish_drag(self, pos: QtCore.QPoint, cancel: bool = False) -> None:
+        name, vid, dot, start, line = self._drag
+        self._drag = None
+        self.scene().removeItem(line)
+        self.setDragMode(QtWidgets.QGraphicsView.ScrollHandDrag)
+        end = self.mapToScene(pos)
+        if cancel or (self.mapFromScene(end) - self.mapFromScene(start)).manhattanLength() < 3:
+            dot.setPos(start)  # a click on a corner, not a drag
+            return
+        # Solver frame = drawn + offset; the panel keeps this offset so the corner stays where it was dropped.
+        offset = self.offsets[name]
+        self._held_offsets[name] = offset.copy()
+        self._auto_fit = False  # refitting the view would move the corner away from under the mouse
+        target = np.array([end.x(), -end.y()]) + offset
+        self.corner_dragged.emit(name, int(self.outlines[name].vertex_map[vid]), float(target[0]), float(target[1]))
+
     def mousePressEvent(self, event):  # noqa: N802
         if event.button() == QtCore.Qt.LeftButton and event.modifiers() & QtCore.Qt.ShiftModifier:
             self._measure_from = self.mapToScene(event.position().toPoint())
             self._press = None
             return
         self._measure_from = None
+        corner = self.corner_at(event.position().toPoint()) if event.button() == QtCore.Qt.LeftButton else None
+        if corner is not None:
+            name, vid, dot = corner
+            pen = QtGui.QPen(QtGui.QColor(210, 30, 30), 1.5, QtCore.Qt.DashLine)
+            pen.setCosmetic(True)
+            line = self.scene().addLine(QtCore.QLineF(dot.pos(), dot.pos()), pen)
+            line.setZValue(9)
+            self._drag = (name, vid, dot, dot.pos(), line)
+            self._press = None
+            self.setDragMode(QtWidgets.QGraphicsView.NoDrag)
+            event.accept()
+            return
         if event.button() == QtCore.Qt.LeftButton:
             self._press = event.position()
         super().mousePressEvent(event)
 
     def mouseMoveEvent(self, event):  # noqa: N802
+        if self._drag is not None:
+            p = self.mapToScene(event.position().toPoint())
+            _, _, dot, start, line = self._drag
+            dot.setPos(p)
+            line.setLine(QtCore.QLineF(start, p))
+            return
         start = getattr(self, "_measure_from", None)
         if start is not None:
             self.measure(start, self.mapToScene(event.position().toPoint()))
@@ -487,6 +611,9 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         super().mouseMoveEvent(event)
 
     def mouseReleaseEvent(self, event):  # noqa: N802
+        if self._drag is not None:
+            self._finish_drag(event.position().toPoint())
+            return
         start = getattr(self, "_measure_from", None)
         if start is not None:
             self._measure_from = None
@@ -515,4 +642,15 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             self._auto_fit = True
             self.fit()
             return
+        if event.key() == QtCore.Qt.Key_Escape and self._drag is not None:
+            self._finish_drag(QtCore.QPoint(), cancel=True)
+            return
+        if event.key() in (QtCore.Qt.Key_S, QtCore.Qt.Key_M) and not event.modifiers():
+            # On the segment under the mouse: S splits it there, M merges it with the next one.
+            pos = self.viewport().mapFromGlobal(QtGui.QCursor.pos())
+            wanted = "Split" if event.key() == QtCore.Qt.Key_S else "Merge"
+            for text, fn in self.segment_actions(pos):
+                if text.startswith(wanted):
+                    fn()
+                    return
         super().keyPressEvent(event)

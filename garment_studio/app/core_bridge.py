@@ -303,10 +303,10 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
     smooths boundaries along the garment's geometry and makes each panel one piece.
     """
     _need("garment_studio.segment.graphcut", "refine")
-    from garment_studio.segment.features import face_graph_features
+    from garment_studio.segment.features import face_pairs
     from garment_studio.segment.graphcut import refine as graph_cut
 
-    graph = face_graph_features(garment)
+    graph = face_pairs(garment)  # the cut needs only the face pairs, not the network's features
     m, k = len(seg.labels), len(seg.names)
     present = np.unique(seg.labels[seg.labels >= 0])
     conf = (
@@ -416,6 +416,13 @@ class FlattenContext:
         self.system = None
         self.last_step = None
         self.outlines: dict[str, PanelOutline] = {}
+        # The final result per (pins, settings) of this preparation: undoing an edit
+        # gives back the result it had before, not a re-solve drifting from the edited
+        # one (measured on the skirt sample: 0.8 mm off after undoing a 15 mm drag).
+        self.steps: dict[tuple, object] = {}
+
+
+MAX_KEPT_STEPS = 16
 
 
 def _weights_toggles(settings: FlattenSettings):
@@ -498,27 +505,38 @@ def flatten(
     psg,
     settings: FlattenSettings,
     warm: bool = True,
+    pins: dict | None = None,
 ):
     """Flatten every panel: yields :class:`FlattenFrame` per iteration, returns the final one.
 
-    The final frame carries the :class:`Pattern`, per-panel and total metrics
-    and per-face stretch.
+    ``pins`` ({(PSG panel, garment vertex): (u, v) mm}) are dragged corners the
+    solver holds (see :func:`garment_studio.flatten.edits.pin_unknowns`).  The
+    final frame carries the :class:`Pattern`, per-panel and total metrics and
+    per-face stretch.
     """
     _need("garment_studio.flatten.solver", "prepare", "solve")
     from garment_studio.flatten import solver
+    from garment_studio.flatten.edits import pin_unknowns
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
 
     if not (ctx.seg is seg and ctx.psg is psg and ctx.system is not None):
         yield Progress(None, "Preparing the flattening")
         ctx.system = solver.prepare(labelled(garment, seg), psg)
-        ctx.seg, ctx.psg, ctx.last_step = seg, psg, None
+        ctx.seg, ctx.psg, ctx.last_step, ctx.steps = seg, psg, None, {}
         ctx.outlines = _system_outlines(ctx.system, seg)
     system, outlines = ctx.system, ctx.outlines
     weights, toggles = _weights_toggles(settings)
-    start = ctx.last_step if warm else None
+    pins = dict(pins or {})
+    memo = (frozenset(pins.items()), settings)
+    unknowns, pin_notes = pin_unknowns(system, pins)
+    known = ctx.steps.get(memo) if warm else None
+    if known is not None:
+        steps = iter([known])  # these very inputs were solved in this preparation
+    else:
+        steps = solver.solve(system, weights, toggles, start=ctx.last_step if warm else None, pins=unknowns)
     step = None
-    for step in solver.solve(system, weights, toggles, start=start):
+    for step in steps:
         if step.final:
             break
         yield FlattenFrame(
@@ -530,14 +548,19 @@ def flatten(
     if step is None:
         raise RuntimeError("the solver returned no result")
     ctx.last_step = step
+    ctx.steps.pop(memo, None)
+    if len(ctx.steps) >= MAX_KEPT_STEPS:
+        ctx.steps.pop(next(iter(ctx.steps)))  # the oldest
+    ctx.steps[memo] = step
     yield Progress(None, "Measuring the pattern")
     pattern = to_pattern(system, step, weights, toggles)
     metrics = pattern_metrics(pattern, garment)
     metrics["energies"] = dict(step.energies)
     metrics["rows"] = metric_rows(metrics)
     failed = step.energies.get("failed_panels") or []
-    if failed:
-        metrics["problems"] = [f"panel {n!r} could not be flattened" for n in failed]
+    problems = [f"panel {n!r} could not be flattened" for n in failed] + pin_notes
+    if problems:
+        metrics["problems"] = problems
     return FlattenFrame(
         step.iteration,
         _panel_uvs(system, step, seg),

@@ -18,7 +18,7 @@ def segment_job(state: dict, garment_type: str):
     return (yield from core.segment(state["garment"], garment_type))
 
 
-def flatten_job(state: dict, key, seg, psg, settings, warm: bool):
+def flatten_job(state: dict, key, seg, psg, settings, warm: bool, pins=None):
     """Flatten; frames carry the panel outlines only when they change (they are large and constant)."""
     if state.get("flatten_key") != key or "flatten_ctx" not in state:
         # New labels or template match: keep the first copies so the context recognises them.
@@ -26,7 +26,7 @@ def flatten_job(state: dict, key, seg, psg, settings, warm: bool):
         state["flatten_ctx"] = core.FlattenContext()
         state["outlines_sent"] = None
     ctx = state["flatten_ctx"]
-    gen = core.flatten(ctx, state["garment"], state["flatten_seg"], state["flatten_psg"], settings, warm)
+    gen = core.flatten(ctx, state["garment"], state["flatten_seg"], state["flatten_psg"], settings, warm, pins)
     while True:
         try:
             item = next(gen)

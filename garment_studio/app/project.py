@@ -1,8 +1,9 @@
 """The project file (``.gsproj``): a zip holding ``project.json`` and ``arrays.npz``.
 
 JSON carries the mesh reference, label names, template, garment type,
-weights and toggles; the npz carries labels, confidence and the flattened
-panels' UVs.  Arrays load with ``allow_pickle=False``; nothing is ever
+weights and toggles, and the 2D edits (segment edits replayed on the
+template match, dragged corners as pins); the npz carries labels,
+confidence and the flattened panels' UVs.  Arrays load with ``allow_pickle=False``; nothing is ever
 pickled.  Saves are atomic.  No Qt here, so the format can be tested alone.
 """
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from garment_studio import __version__
 from garment_studio.app.core_bridge import FlattenSettings
+from garment_studio.flatten import edits as pattern_edits
 from garment_studio.util import atomic_write
 
 SUFFIX = ".gsproj"
@@ -50,6 +52,10 @@ class ProjectState:
     n_faces: int | None = None
     # Per flattened panel: (vertex_map (k,), faces (f, 3), face_map (f,), loops) as the solver built it.
     panels: dict[str, tuple] = field(default_factory=dict)
+    # 2D edits: segment edits in order (see flatten.edits.apply_edit) and dragged corners
+    # {(PSG panel, garment vertex): (u, v) mm}.
+    psg_edits: tuple[dict, ...] = ()
+    pins: dict = field(default_factory=dict)
 
 
 def save_project(path, state: ProjectState) -> None:
@@ -71,6 +77,8 @@ def save_project(path, state: ProjectState) -> None:
         "template": state.template,
         "flatten": state.settings.to_json(),
         "panels": sorted(state.uvs),
+        "pattern_edits": [dict(e) for e in state.psg_edits],
+        "pins": pattern_edits.pins_to_json(state.pins),
     }
     arrays = {}
     if state.labels is not None:
@@ -139,7 +147,9 @@ def load_project(path) -> ProjectState:
             geometry[name] = (arrays[f"vmap_{i}"], arrays[f"faces_{i}"], arrays[f"fmap_{i}"], loops)
     try:
         settings = FlattenSettings.from_json(meta.get("flatten", {}))
-    except ValueError as exc:
+        psg_edits = tuple(pattern_edits.check_edits(meta.get("pattern_edits")))
+        pins = pattern_edits.pins_from_json(meta.get("pins"))
+    except (ValueError, KeyError, TypeError) as exc:
         raise ProjectError(f"{path}: {exc}") from None
     return ProjectState(
         mesh_path=str(mesh_path),
@@ -153,4 +163,6 @@ def load_project(path) -> ProjectState:
         uvs=uvs,
         n_faces=mesh.get("n_faces"),
         panels=geometry,
+        psg_edits=psg_edits,
+        pins=pins,
     )

@@ -2,7 +2,14 @@
 
 Widgets read from it and change it through its methods; it emits signals
 that the views follow.  Label edits go through :class:`RelabelCommand` on
-the session's QUndoStack.
+the session's QUndoStack, 2D pattern edits (segment kinds, splits, merges,
+dragged corners) through :class:`PatternEditCommand`.
+
+The pattern graph the user sees is the template match of the current labels
+(``psg_base``) with the session's segment edits replayed on it
+(``psg_edits``, JSON-able dicts, see :mod:`garment_studio.flatten.edits`), so
+the edits survive a label change where they still apply and a project stores
+them as they are.  Dragged corners are ``pins``: ``{(panel, garment vertex): (u, v) mm}``.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ import numpy as np
 from PySide6 import QtCore, QtGui
 
 from garment_studio.app import core_bridge as core
+from garment_studio.flatten import edits as pattern_edits
 from garment_studio.mesh.garment import Garment
 
 
@@ -21,6 +29,7 @@ class Session(QtCore.QObject):
     labels_changed = QtCore.Signal(object)  # (faces,) int64 changed face ids, or None for all
     segmentation_changed = QtCore.Signal()  # names / confidence / source changed
     psg_changed = QtCore.Signal()
+    pattern_edited = QtCore.Signal(bool)  # a 2D edit was done or undone; True when the segments changed
     pattern_changed = QtCore.Signal()  # a new flatten frame
     settings_changed = QtCore.Signal()
     selection_changed = QtCore.Signal(object)  # panel name or None
@@ -35,7 +44,10 @@ class Session(QtCore.QObject):
         self.mesh_path: Path | None = None
         self.project_path: Path | None = None
         self.seg: core.Segmentation | None = None
-        self.psg = None
+        self.psg = self.psg_base = None
+        self.psg_edits: tuple[dict, ...] = ()
+        self.psg_notes: list[str] = []  # edits that do not apply to the current match
+        self.pins: dict = {}
         self.psg_error: str | None = None
         self.frame: core.FlattenFrame | None = None
         self.settings = core.FlattenSettings()
@@ -65,7 +77,8 @@ class Session(QtCore.QObject):
         self.mesh_path = None if path is None else Path(path)
         self.project_path = None
         self.seg = core.file_segmentation(garment)
-        self.psg = None
+        self.psg = self.psg_base = None
+        self.psg_edits, self.psg_notes, self.pins = (), [], {}
         self.psg_error = None
         self.frame = None
         self.selected_panel = None
@@ -87,7 +100,7 @@ class Session(QtCore.QObject):
 
     def _apply_segmentation(self, seg: core.Segmentation) -> None:
         self.seg = seg
-        self.psg = None
+        self.psg = self.psg_base = None
         self.psg_error = None
         self.frame = None
         self.segmentation_changed.emit()
@@ -96,9 +109,33 @@ class Session(QtCore.QObject):
         self.pattern_changed.emit()
 
     def set_psg(self, psg, error: str | None = None) -> None:
-        self.psg = psg
+        """A new template match; the session's segment edits are replayed on it."""
+        self.psg_base = psg
         self.psg_error = error
+        self._replay()
         self.psg_changed.emit()
+
+    def _replay(self) -> None:
+        if self.psg_base is None:
+            self.psg, self.psg_notes = None, []
+        else:
+            self.psg, self.psg_notes = pattern_edits.apply_edits(self.psg_base, self.psg_edits)
+
+    def set_edits(self, psg_edits, pins) -> bool:
+        """Install segment edits and pins (an undo step's state); True when the graph changed."""
+        psg_edits = tuple(psg_edits)
+        changed = psg_edits != self.psg_edits
+        self.psg_edits, self.pins = psg_edits, dict(pins)
+        if changed:
+            self._replay()
+            self.psg_changed.emit()
+        return changed
+
+    def edit(self, text: str, psg_edit: dict | None = None, pins: dict | None = None) -> None:
+        """Push one 2D edit: a segment edit appended to the history and/or new pins."""
+        old = (self.psg_edits, dict(self.pins))
+        new = (self.psg_edits + ((dict(psg_edit),) if psg_edit else ()), dict(self.pins if pins is None else pins))
+        self.undo_stack.push(PatternEditCommand(self, old, new, text))
 
     def set_frame(self, frame: core.FlattenFrame | None) -> None:
         self.frame = frame
@@ -144,7 +181,7 @@ class Session(QtCore.QObject):
         labels.setflags(write=False)
         s = self.seg
         self.seg = core.Segmentation(labels, s.names, s.confidence, s.garment_type, s.source, s.probabilities)
-        self.psg = None
+        self.psg = self.psg_base = None
         self.psg_error = None
         self.frame = None  # the pattern no longer matches the labels
         self.labels_changed.emit(faces)
@@ -176,34 +213,22 @@ class SegmentationCommand(QtGui.QUndoCommand):
         self.session._apply_segmentation(self.old)
 
 
-def with_segment_kind(psg, panel: str, segment: str, kind: str):
-    """A copy of ``psg`` where ``panel``/``segment`` is ``kind`` ("straight" or "curve")."""
-    import dataclasses
-
-    if kind not in ("straight", "curve"):
-        raise ValueError(f"The parameter `kind` must be 'straight' or 'curve', got {kind!r}")
-    boundary = psg.panels[panel]
-    segments = []
-    for seg in boundary.segments:
-        if seg.name == segment:
-            # A cubic B-spline needs at least 4 control points; keep the template's count when it had one.
-            n_control = max(seg.n_control, 4) if kind == "curve" else 0
-            seg = dataclasses.replace(seg, kind=kind, n_control=n_control)
-        segments.append(seg)
-    panels = dict(psg.panels)
-    panels[panel] = dataclasses.replace(boundary, segments=tuple(segments))
-    return dataclasses.replace(psg, panels=panels)
+with_segment_kind = pattern_edits.set_segment_kind
 
 
-class PSGEditCommand(QtGui.QUndoCommand):
-    """An edit of the pattern graph (a segment's kind): undoable; ``apply(psg)`` installs a version."""
+class PatternEditCommand(QtGui.QUndoCommand):
+    """A 2D edit (segment kind, split, merge, dragged corner): ``old`` and ``new`` are (segment edits, pins).
 
-    def __init__(self, apply, old, new, text: str):
+    The session emits ``pattern_edited(graph_changed)`` on every redo and undo;
+    the window re-flattens from it.
+    """
+
+    def __init__(self, session: Session, old, new, text: str):
         super().__init__(text)
-        self.apply, self.old, self.new = apply, old, new
+        self.session, self.old, self.new = session, old, new
 
     def redo(self) -> None:
-        self.apply(self.new)
+        self.session.pattern_edited.emit(self.session.set_edits(*self.new))
 
     def undo(self) -> None:
-        self.apply(self.old)
+        self.session.pattern_edited.emit(self.session.set_edits(*self.old))

@@ -201,6 +201,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self.view3d.stroke.connect(self._on_stroke)
         self.canvas.panel_clicked.connect(s.select_panel)
         self.canvas.segment_kind_requested.connect(self.change_segment_kind)
+        self.canvas.corner_dragged.connect(self.drag_corner)
+        self.canvas.split_requested.connect(self.split_segment)
+        self.canvas.merge_requested.connect(self.merge_segments)
+        self.canvas.release_pins_requested.connect(self.release_pins)
+        s.pattern_edited.connect(self._on_pattern_edited)
         self.canvas.measured.connect(lambda mm: self.status(f"Measured {mm:.1f} mm (Shift + drag on the pattern)"))
         self.seg_panel.run_requested.connect(self.run_segmentation)
         self.seg_panel.refine_requested.connect(self.run_refine)
@@ -385,6 +390,8 @@ class MainWindow(QtWidgets.QMainWindow):
                 f"the mesh {state.mesh_path} has {garment.n_faces} faces, the project expects {state.n_faces}"
             )
         self.session.set_garment(garment, Path(state.mesh_path))
+        # Before the template match of the labels comes back, so it is replayed on it.
+        self.session.set_edits(state.psg_edits, state.pins)
         if state.labels is not None:
             seg = core.Segmentation(
                 np.asarray(state.labels), state.label_names, state.confidence, None, state.label_source
@@ -419,6 +426,8 @@ class MainWindow(QtWidgets.QMainWindow):
             panels={}
             if frame is None or frame.outlines is None
             else {n: (o.vertex_map, o.faces, o.face_map, o.loops) for n, o in frame.outlines.items()},
+            psg_edits=s.psg_edits,
+            pins=dict(s.pins),
         )
 
     def save(self) -> bool:
@@ -708,6 +717,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.outlines = outlines
         self._outlines_seg = seg
         self._psg_serial += 1
+        # The session replays its 2D edits on the new match; the canvas draws the edited graph.
+        self.session.set_psg(psg, note)
+        psg = self.session.psg
         self.canvas.set_geometry(
             self.session.garment, outlines, psg, self.session.seg.names if self.session.seg else None
         )
@@ -725,9 +737,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.session.set_frame(core.finished_frame(self.session.garment, outlines, uvs))
             if not dirty:
                 self.session.mark_clean()
-            self.session.set_psg(psg, note)
             return
-        self.session.set_psg(psg, note)
         if psg is not None and not psg.problems:
             self.status(f"Pattern graph: {len(psg.panels)} panels" + (f" ({note})" if note else ""))
         # A finished pattern of these very labels (restored from a project) needs no re-solve.
@@ -740,23 +750,70 @@ class MainWindow(QtWidgets.QMainWindow):
             self._flatten_after_psg = False
             self.run_flatten(debounce=True)
 
-    def change_segment_kind(self, panel: str, segment: str, kind: str) -> None:
-        """Edit in 2D: make a segment straight or curved; undoable, and the pattern re-solves with it."""
-        from garment_studio.app.session import PSGEditCommand, with_segment_kind
+    # ------------------------------------------------------ 2D edits
+    def _segment_edit(self, edit: dict) -> bool:
+        """Push a segment edit (kind, split, merge) when it applies; else say why in the status bar."""
+        from garment_studio.flatten.edits import apply_edit, describe
 
         s = self.session
         if s.psg is None:
-            return
-        new = with_segment_kind(s.psg, panel, segment, kind)
-        s.undo_stack.push(PSGEditCommand(self._install_psg, s.psg, new, f"Make {panel} / {segment} a {kind}"))
+            return False
+        try:
+            apply_edit(s.psg, edit)
+        except (KeyError, ValueError) as exc:
+            self.status(f"{describe(edit)}: {str(exc).strip(chr(34) + chr(39))}")
+            return False
+        s.edit(describe(edit), edit)
+        return True
 
-    def _install_psg(self, psg) -> None:
+    def change_segment_kind(self, panel: str, segment: str, kind: str) -> bool:
+        """Edit in 2D: make a segment straight or curved; undoable, and the pattern re-solves with it."""
+        return self._segment_edit({"op": "kind", "panel": panel, "segment": segment, "kind": kind})
+
+    def split_segment(self, panel: str, segment: str, vertex: int) -> bool:
+        """Edit in 2D: split a segment at one of its boundary vertices (a new corner); undoable, re-solves."""
+        return self._segment_edit({"op": "split", "panel": panel, "segment": segment, "vertex": int(vertex)})
+
+    def merge_segments(self, panel: str, a: str, b: str) -> bool:
+        """Edit in 2D: merge two neighbouring segments of a panel; undoable, re-solves."""
+        return self._segment_edit({"op": "merge", "panel": panel, "segments": [a, b]})
+
+    def drag_corner(self, name: str, vertex: int, u: float, v: float) -> bool:
+        """Edit in 2D: corner ``vertex`` of panel ``name`` moves to (u, v) mm and is pinned there.
+
+        The panel's other corners are pinned where they are drawn now, so the drag
+        moves this corner against the rest of the piece; undoable, re-solves.
+        """
+        from garment_studio.flatten.edits import corners, pins_after_drag
+
         s = self.session
-        s.set_psg(psg, s.psg_error)
-        self._psg_serial += 1  # the worker prepares the flattening again with the edited graph
-        self.canvas.set_geometry(s.garment, self.outlines, psg, s.seg.names if s.seg else None)
-        s.set_frame(None)
-        s.mark_dirty()
+        frame = s.frame
+        pname = core.psg_panel_names(s.psg, self.outlines).get(name)
+        if pname is None or frame is None or name not in frame.uvs or name not in self.outlines:
+            self.status(f"Flatten {name} before moving its corners")
+            return False
+        vmap = self.outlines[name].vertex_map
+        local = {int(g): i for i, g in enumerate(vmap)}
+        corner_uv = {c: frame.uvs[name][local[c]] for c in corners(s.psg, pname) if c in local}
+        if int(vertex) not in local:
+            return False
+        pins = pins_after_drag(s.pins, corner_uv, pname, int(vertex), (u, v))
+        s.edit(f"Move a corner of {pname}", pins=pins)
+        return True
+
+    def release_pins(self, panel: str) -> None:
+        s = self.session
+        if any(p == panel for p, _ in s.pins):
+            s.edit(f"Release the corners of {panel}", pins={k: uv for k, uv in s.pins.items() if k[0] != panel})
+
+    def _on_pattern_edited(self, graph_changed: bool) -> None:
+        """A 2D edit was done or undone: draw the edited segments and pins, then re-flatten with them."""
+        s = self.session
+        self.canvas.pins = set(s.pins)
+        if graph_changed:
+            self._psg_serial += 1  # the worker prepares the flattening again with the edited graph
+            self.canvas.set_geometry(s.garment, self.outlines, s.psg, s.seg.names if s.seg else None, keep_layout=True)
+        self.canvas.set_frame(s.frame)
         if self.caps["flatten"] is None:
             self.run_flatten(debounce=False)
 
@@ -765,6 +822,9 @@ class MainWindow(QtWidgets.QMainWindow):
         psg = s.psg
         self.qa_panel.set_problems(() if psg is None else psg.problems, s.psg_error)
         self.canvas.psg = psg
+        self.canvas.pins = set(s.pins)
+        if s.psg_notes:
+            self.status("Pattern edits: " + "; ".join(s.psg_notes))
 
     def _on_problem_selected(self, text: str) -> None:
         s = self.session
@@ -800,9 +860,11 @@ class MainWindow(QtWidgets.QMainWindow):
             self._flatten_after_psg = True  # the outlines and PSG of the current labels come first
             return
         garment, seg, psg, settings, warm = s.garment, s.seg, s.psg, s.settings, self.warm_start
-        key, gkey, worker = (self._seg_serial, self._psg_serial), self._garment_serial, self.worker
+        key, gkey, worker, pins = (self._seg_serial, self._psg_serial), self._garment_serial, self.worker, dict(s.pins)
         self.flat_runner.submit(
-            lambda: worker.run("garment_studio.app.jobs:flatten_job", (key, seg, psg, settings, warm), garment, gkey),
+            lambda: worker.run(
+                "garment_studio.app.jobs:flatten_job", (key, seg, psg, settings, warm, pins), garment, gkey
+            ),
             debounce=debounce,
         )
 
@@ -850,7 +912,11 @@ class MainWindow(QtWidgets.QMainWindow):
             # The solver's panels (it may leave out stray islands) define what is drawn.
             self.outlines = frame.outlines
             names = self.session.seg.names if self.session.seg else None
-            self.canvas.set_geometry(self.session.garment, frame.outlines, self.session.psg, names)
+            old = self.canvas.outlines
+            same = set(old) == set(frame.outlines) and all(
+                len(old[n].vertex_map) == len(o.vertex_map) for n, o in frame.outlines.items()
+            )
+            self.canvas.set_geometry(self.session.garment, frame.outlines, self.session.psg, names, keep_layout=same)
         self.canvas.set_frame(frame)
         if frame is not None and frame.final:
             # Tables, histogram and heat map in the next event-loop turn, so no single turn does it all.
