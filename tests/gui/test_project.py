@@ -64,3 +64,41 @@ def test_damaged_project_is_a_project_error(tmp_path, case, match):
         _zip(path, {"format": FORMAT, "version": 1}, b"PK\x03\x04 not really a zip")
     with pytest.raises(ProjectError, match=match):
         load_project(path)
+
+
+def test_2d_edits_and_pins_round_trip_as_json(tmp_path):
+    edits = (
+        {"op": "split", "panel": "skirt_back", "segment": "e5", "vertex": 812},
+        {"op": "merge", "panel": "skirt_back", "segments": ["e5.2", "e6"]},
+        {"op": "kind", "panel": "skirt_front", "segment": "e0", "kind": "curve"},
+    )
+    pins = {("skirt_back", 812): (12.5, -3.25), ("skirt_back", 40): (0.0, 100.0)}
+    path = tmp_path / "edited.gsproj"
+    save_project(path, ProjectState(mesh_path=str(MESH), psg_edits=edits, pins=pins))
+    back = load_project(path)
+    assert back.psg_edits == edits and back.pins == pins
+    with zipfile.ZipFile(path) as z:
+        meta = json.loads(z.read("project.json"))
+    assert meta["pattern_edits"][0]["op"] == "split" and meta["pins"][0]["uv"] == [0.0, 100.0]
+    # A project written before 2D editing has neither: it opens with no edits.
+    del meta["pattern_edits"], meta["pins"]
+    with zipfile.ZipFile(path) as z:
+        npz = z.read("arrays.npz")
+    _zip(path, meta, npz)
+    back = load_project(path)
+    assert back.psg_edits == () and back.pins == {}
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("pattern_edits", [{"op": "explode"}]), ("pattern_edits", {"op": "split"}), ("pins", [{"panel": "a"}])],
+)
+def test_damaged_edits_are_a_project_error(tmp_path, field, value):
+    path = tmp_path / "edited.gsproj"
+    save_project(path, ProjectState(mesh_path=str(MESH)))
+    with zipfile.ZipFile(path) as z:
+        meta, npz = json.loads(z.read("project.json")), z.read("arrays.npz")
+    meta[field] = value
+    _zip(path, meta, npz)
+    with pytest.raises(ProjectError):
+        load_project(path)
