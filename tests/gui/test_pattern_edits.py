@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from PySide6 import QtCore
@@ -63,8 +65,10 @@ def _drag(w, qtbot, name: str, vertex: int, mm: float) -> QtCore.QPointF:
     qtbot.mouseMove(view, (a + b) / 2)
     qtbot.mouseMove(view, b)
     dropped = canvas.mapToScene(b)
+    t0 = time.perf_counter()
     with qtbot.waitSignal(w.flatten_done, timeout=180000):
         qtbot.mouseRelease(view, QtCore.Qt.LeftButton, QtCore.Qt.NoModifier, b)
+    print(f"drop to re-flattened pattern: {time.perf_counter() - t0:.2f} s")
     w.wait_idle(60)
     assert canvas.mapToScene(b) == dropped  # the view did not move under the mouse
     return dropped
@@ -105,6 +109,22 @@ def test_drag_a_corner_moves_it_and_undo_restores(edit_window, qtbot, screenshot
     assert np.hypot(back.x() - start.x(), back.y() - start.y()) < 0.5
     # Undo gives back the pattern the edit started from (the worker keeps results per pins and settings).
     assert max(np.abs(s.frame.uvs[k] - uv).max() for k, uv in uvs_before.items()) < 0.5
+    # Redo, then release the piece's pins from the segment menu: a new undo step, nothing pinned.
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        s.undo_stack.redo()
+    w.wait_idle(60)
+    assert s.pins and w.canvas.pins
+    _, ids, _ = w.canvas._items[name]["segments"][0]
+    pos = _view_px(w, QtCore.QPointF(*(w.canvas.placed[name][ids[len(ids) // 2]] * [1, -1])))
+    release = next(fn for text, fn in w.canvas.segment_actions(pos) if text.startswith("Release the pinned corners"))
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        release()
+    w.wait_idle(60)
+    assert s.pins == {} and w.canvas.pins == set() and s.undo_stack.undoText() == f"Release the corners of {pname}"
+    s.undo_stack.undo()
+    s.undo_stack.undo()
+    w.wait_idle(60)
+    assert s.pins == {} and not s.undo_stack.canUndo()
 
 
 def test_split_and_merge_segments_from_the_canvas(edit_window, qtbot, screenshots):
