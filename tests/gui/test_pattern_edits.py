@@ -75,6 +75,7 @@ def _drag(w, qtbot, name: str, vertex: int, mm: float) -> QtCore.QPointF:
 
 
 def test_drag_a_corner_moves_it_and_undo_restores(edit_window, qtbot, screenshots):
+    from garment_studio.app.latency import LatencyProbe
     from garment_studio.flatten.edits import corners
 
     w, s = edit_window, edit_window.session
@@ -83,7 +84,13 @@ def test_drag_a_corner_moves_it_and_undo_restores(edit_window, qtbot, screenshot
     before = w.canvas.outline_signature().copy()
     uvs_before = {k: v.copy() for k, v in s.frame.uvs.items()}
     start = w.canvas.corner_scene_pos(name, vertex)
+    probe = LatencyProbe(10)
+    probe.start()
     dropped = _drag(w, qtbot, name, vertex, 15.0)
+    probe.stop()
+    latency = probe.summary()
+    print("event-loop latency while the drag re-flattens:", latency)
+    assert latency["max_ms"] < 500
     assert s.undo_stack.undoText() == f"Move a corner of {pname}"
     # Every corner of the piece is pinned: the dragged one where it was dropped, the others where they were.
     assert {v for p, v in s.pins if p == pname} == set(corners(s.psg, pname))
