@@ -72,36 +72,44 @@ def boundary_accuracy(pred: np.ndarray, truth: np.ndarray, graph) -> float:
     return float((length * hit).sum() / length.sum())
 
 
-def evaluate(garment_truth, true_labels, net, card, refine_lam=None) -> dict:
-    """Accuracy before/after refinement, boundary accuracy, structure and timings for one garment."""
+def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
+    """Accuracy before/after refinement, boundary accuracy, structure and timings for one garment.
+
+    Runs :func:`~garment_studio.segment.infer.segment` as ``garment-studio
+    segment`` does, on the geometry only.  With ``true_category``, also the
+    accuracy after refinement when the garment type is given instead of
+    detected (``after_given``; the paper's setting, where the user picks the
+    garment type's template).
+    """
     from garment_studio.mesh.garment import Garment
-    from garment_studio.segment.features import face_graph_features
-    from garment_studio.segment.graphcut import LAMBDA, refine
-    from garment_studio.segment.infer import network_probabilities, restrict
+    from garment_studio.segment.features import face_pairs
+    from garment_studio.segment.infer import segment
 
     geometry = Garment(vertices=garment_truth.vertices, faces=garment_truth.faces, units=garment_truth.units)
-    t0 = time.perf_counter()
-    graph = face_graph_features(geometry)
-    t1 = time.perf_counter()
-    prob, category_prob = network_probabilities(net, graph, with_category=True)
-    t2 = time.perf_counter()
-    prob, allowed, category = restrict(prob, card, graph, category_prob=category_prob)
-    before = prob.argmax(axis=1)
-    t3 = time.perf_counter()
-    after = refine(prob, graph, allowed=allowed, lam=refine_lam if refine_lam is not None else LAMBDA)
-    t4 = time.perf_counter()
-    truth_graph = panel_graph(true_labels, graph.pairs)
+    index = {c: i for i, c in enumerate(card["classes"])}
+
+    def run(**kw):
+        r = segment(geometry, model=(net, card), **kw)
+        return np.array([index[n] for n in r.names], dtype=np.int64)[r.labels], r
+
+    after, result = run()
+    before, _ = run(refine=False)
+    after_given = after
+    if true_category is not None and true_category != result.category and true_category in card["category_classes"]:
+        after_given, _ = run(category=true_category)
+    graph = face_pairs(geometry)
     return {
         "faces": geometry.n_faces,
-        "category": category,
+        "category": result.category,
         "before": float((before == true_labels).mean()),
         "after": float((after == true_labels).mean()),
+        "after_given": float((after_given == true_labels).mean()),
         "boundary_before": boundary_accuracy(before, true_labels, graph),
         "boundary_after": boundary_accuracy(after, true_labels, graph),
-        "structure": panel_graph(after, graph.pairs) == truth_graph,
-        "t_features": t1 - t0,
-        "t_network": t2 - t1,
-        "t_graphcut": t4 - t3,
+        "structure": panel_graph(after, graph.pairs) == panel_graph(true_labels, graph.pairs),
+        "t_features": result.timings["features"],
+        "t_network": result.timings["network"],
+        "t_graphcut": result.timings["graphcut"],
     }
 
 
@@ -109,13 +117,15 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
     out = [
         f"### {title}",
         "",
-        "| garment | category | detected | faces | acc before % | acc after % | boundary % (after) | structure |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | --- |",
+        "| garment | category | detected | faces | acc before % | acc after % | acc after, type given % "
+        "| boundary % (after) | structure |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for r in rows:
         out.append(
             f"| {r['name']} | {r['true_category']} | {r['category']} | {r['faces']} | {100 * r['before']:.2f} | "
-            f"{100 * r['after']:.2f} | {100 * r['boundary_after']:.1f} | {'same' if r['structure'] else 'differs'} |"
+            f"{100 * r['after']:.2f} | {100 * r['after_given']:.2f} | {100 * r['boundary_after']:.1f} | "
+            f"{'same' if r['structure'] else 'differs'} |"
         )
     out.append("")
     out += _summary(rows)
@@ -124,8 +134,9 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
 
 def _summary(rows: list[dict]) -> list[str]:
     out = [
-        "| category | garments | mean acc before % | mean acc after % | boundary before % | boundary after % | structure same |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| category | garments | mean acc before % | mean acc after % | mean acc after, type given % "
+        "| boundary before % | boundary after % | structure same |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     cats = sorted({r["true_category"] for r in rows})
     for cat in [*cats, "all"]:
@@ -134,6 +145,7 @@ def _summary(rows: list[dict]) -> list[str]:
             continue
         out.append(
             f"| {cat} | {len(sel)} | {100 * np.mean([r['before'] for r in sel]):.2f} | {100 * np.mean([r['after'] for r in sel]):.2f} | "
+            f"{100 * np.mean([r['after_given'] for r in sel]):.2f} | "
             f"{100 * np.mean([r['boundary_before'] for r in sel]):.1f} | {100 * np.mean([r['boundary_after'] for r in sel]):.1f} | "
             f"{sum(r['structure'] for r in sel)}/{len(sel)} |"
         )
@@ -156,7 +168,7 @@ def _eval_items(items, net, card, remeshed=False):
             except RemeshError as exc:
                 _log(f"  {item.name}: remeshing failed ({exc}); skipped")
                 continue
-        row = evaluate(g, np.asarray(g.labels), net, card)
+        row = evaluate(g, np.asarray(g.labels), net, card, true_category=item.category)
         row["name"], row["true_category"] = item.name, item.category
         rows.append(row)
         _log(
@@ -210,7 +222,9 @@ def run(args) -> int:
         f"Corpus: {len(items)} garments, {len(test)} in the test split (designs never in training).",
         "Inputs are geometry only.  Accuracy = mean over garments of the share of faces labelled right (eq. 18);",
         "boundary = share of true seam length within one face ring of a predicted boundary; structure = the predicted",
-        "panel graph (panels and which panels touch) equals the true one.  The garment type is detected (no template).",
+        "panel graph (panels and which panels touch) equals the true one.  The garment type is detected (no template);",
+        "'type given' restricts the classes to the true garment type instead (as when the user picks the template).",
+        "The network's output is averaged over the garment and its mirror image (as `garment-studio segment` does).",
         "",
     ]
     _log("test split")

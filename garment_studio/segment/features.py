@@ -27,9 +27,15 @@ from scipy.sparse.csgraph import connected_components
 from garment_studio.mesh.garment import Garment
 from garment_studio.mesh.topology import face_adjacency
 
-FEATURE_VERSION = 1
+FEATURE_VERSION = 2
 # Geodesic radii of the two neighbourhood scales, relative to sqrt(total area).
 RADII = (0.04, 0.12)
+# A major boundary loop whose centre lies within this distance (relative) of the
+# sagittal plane is a centred opening (neck, waist, hem); the others come in
+# left/right pairs (sleeve ends, armholes, trouser legs).
+CENTRED_LOOP = 0.06
+# Surface distances are clipped here (relative to the scale): farther is "far".
+FAR = 2.0
 # Cluster (pooling) cell size for the encoder-decoder, relative to sqrt(total area).
 CLUSTER_CELL = 0.05
 
@@ -39,6 +45,7 @@ NODE_NAMES = (
     + [f"{k}{r}" for r in (1, 2) for k in ("ox", "oy", "oz")]
     + [f"{k}{r}" for r in (1, 2) for k in ("sn_len", "pca0", "pca1", "pca2", "bnd")]
     + ["h_smooth", "k_smooth", "log_rel_area"]
+    + ["d_top", "d_bottom", "d_side", "d_nearest", "rel_height"]
 )
 N_NODE = len(NODE_NAMES)
 # Start index of every 3-vector among the node features.
@@ -103,6 +110,42 @@ class FaceGraph:
     @property
     def n_clusters(self) -> int:
         return int(self.cluster.max()) + 1 if len(self.cluster) else 0
+
+
+@dataclass(frozen=True)
+class FacePairs:
+    """Faces sharing a mesh edge: what the graph cut and the boundary metrics need.
+
+    Same meaning as the fields of :class:`FaceGraph` with those names, without
+    the costly features, for a mesh finer than the one the network ran on.
+    """
+
+    pairs: np.ndarray
+    pair_length: np.ndarray
+    pair_dihedral: np.ndarray
+    area: np.ndarray
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.area)
+
+
+def face_pairs(garment: Garment) -> FacePairs:
+    """Undirected face pairs sharing an edge, with edge length (relative), dihedral angle and face area."""
+    F = np.ascontiguousarray(garment.faces, dtype=np.int64)
+    V, _ = normalised_vertices(garment)
+    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    dblarea = np.linalg.norm(cross, axis=1)
+    fn = np.divide(cross, dblarea[:, None], out=np.zeros_like(cross), where=dblarea[:, None] > 0)
+    adj = face_adjacency(F)
+    fi = np.repeat(np.arange(len(F)), 3)
+    fj = adj.reshape(-1)
+    once = (fj >= 0) & (fi < fj)
+    corner_a, corner_b = F.reshape(-1), np.roll(F, -1, axis=1).reshape(-1)
+    length = np.linalg.norm(V[corner_b] - V[corner_a], axis=1)[once]
+    i, j = fi[once], fj[once]
+    dihedral = np.arccos(np.clip(np.einsum("ij,ij->i", fn[i], fn[j]), -1.0, 1.0))
+    return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum())
 
 
 def garment_frame(garment: Garment) -> np.ndarray:
@@ -282,6 +325,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
             np.tanh(0.05 * to_face(h_smooth))[:, None],
             np.tanh(0.01 * to_face(k_smooth))[:, None],
             log_rel_area[:, None],
+            to_face(loop_distance_features(V, F)),
         ],
         axis=1,
     )
@@ -320,12 +364,8 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     edge = np.concatenate([edge_nb, edge_self])
 
     # Undirected pairs (each once) for the coherence loss and the graph cut.
-    once = dst_nb < src_nb
-    pairs = np.stack([dst_nb[once], src_nb[once]], axis=1)
-    pair_length = lens[once]
-    pair_dihedral = angle[once]
-
-    cluster, csrc, cdst, cedge = _clusters(cen, area, pairs)
+    cut = face_pairs(garment)
+    cluster, csrc, cdst, cedge = _clusters(cen, area, cut.pairs)
 
     return FaceGraph(
         node=node.astype(np.float32),
@@ -336,22 +376,83 @@ def face_graph_features(garment: Garment) -> FaceGraph:
         csrc=csrc,
         cdst=cdst,
         cedge=cedge,
-        pairs=pairs.astype(np.int64),
-        pair_length=pair_length,
-        pair_dihedral=pair_dihedral,
-        area=area / area.sum(),
+        pairs=cut.pairs,
+        pair_length=cut.pair_length,
+        pair_dihedral=cut.pair_dihedral,
+        area=cut.area,
         scale=scale,
         loops=major_boundary_loops(V, F),
     )
 
 
-def major_boundary_loops(V: np.ndarray, F: np.ndarray, share: float = 0.02) -> int:
+def major_loops(V: np.ndarray, F: np.ndarray, share: float = 0.02) -> list[np.ndarray]:
     """Boundary loops at least ``share`` of the total boundary length (tiny holes ignored)."""
     from garment_studio.mesh.topology import boundary_loops
 
-    lengths = [float(np.linalg.norm(V[loop] - V[np.roll(loop, -1)], axis=1).sum()) for loop in boundary_loops(F)]
+    loops = boundary_loops(F)
+    lengths = [float(np.linalg.norm(V[loop] - V[np.roll(loop, -1)], axis=1).sum()) for loop in loops]
     total = sum(lengths)
-    return sum(1 for x in lengths if total > 0 and x >= share * total)
+    return [loop for loop, x in zip(loops, lengths) if total > 0 and x >= share * total]
+
+
+def major_boundary_loops(V: np.ndarray, F: np.ndarray, share: float = 0.02) -> int:
+    """Number of major boundary loops (see :func:`major_loops`), evidence of the garment type."""
+    return len(major_loops(V, F, share))
+
+
+def loop_distance_features(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(n, 5) per-vertex distances over the surface to the garment's openings, and relative height.
+
+    Columns: distance to the top centred opening (neck or waist), to the
+    bottom centred opening (hem; FAR when there is none, as on trousers), to
+    the nearest side opening (sleeve end, armhole, trouser leg; FAR when none),
+    to the nearest opening of any kind, and the height between the top
+    opening (0) and the lowest one (1).  These tell panels apart that local
+    shape cannot: a cuff lies next to a side opening, a waistband next to the
+    top one, a skirt tier or a dress's waist seam at a typical relative height.
+
+    ``V`` is in the normalised garment frame, so distances are relative to the
+    scale.  Distances run along mesh edges (Dijkstra), which overestimates the
+    geodesic by a few percent on any reasonably isotropic mesh, independently
+    of its density.  Every column is symmetric under the left/right mirror
+    and unchanged by small turns about the up axis, so the training
+    augmentation leaves them alone.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    n = len(V)
+    out = np.full((n, 5), FAR)
+    out[:, 4] = 0.5
+    loops = major_loops(V, F)
+    if not loops:
+        return out
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    length = np.maximum(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1), 1e-12)
+    graph = sp.coo_matrix((length, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    centre = np.array([V[loop].mean(axis=0) for loop in loops])
+    centred = np.abs(centre[:, 0]) < CENTRED_LOOP
+
+    def distance(group):
+        if not group:
+            return np.full(n, FAR)
+        sources = np.unique(np.concatenate([loops[k] for k in group]))
+        d = dijkstra(graph, directed=False, indices=sources, min_only=True, limit=FAR)
+        return np.minimum(d, FAR)
+
+    top = [int(np.argmax(np.where(centred, centre[:, 1], -np.inf)))] if centred.any() else []
+    bottom_centred = [k for k in np.flatnonzero(centred) if k not in top and centre[k, 1] < centre[top[0], 1]]
+    bottom = [min(bottom_centred, key=lambda k: centre[k, 1])] if bottom_centred else []
+    side = np.flatnonzero(~centred).tolist()
+    out[:, 0] = distance(top)
+    out[:, 1] = distance(bottom)
+    out[:, 2] = distance(side)
+    out[:, 3] = distance(list(range(len(loops))))
+    y_top = centre[top[0], 1] if top else V[:, 1].max()
+    y_low = min(float(V[loop, 1].mean()) for loop in loops)
+    if y_top - y_low > 1e-6:
+        out[:, 4] = (y_top - V[:, 1]) / (y_top - y_low)
+    return out
 
 
 def _clusters(cen, area, pairs):

@@ -20,10 +20,16 @@ import numpy as np
 
 from garment_studio.mesh.garment import Garment
 
-# Above this many faces the garment is segmented on a decimated copy and the
-# labels moved back by nearest face: memory stays bounded (features, network
-# activations and graph cut all scale with the face count: about 2 kB per face).
-MAX_NETWORK_FACES = 200_000
+# The network runs on a copy decimated to about this many faces, near the
+# densities it was trained on (1500-4000 faces, the paper's too); its
+# probabilities move to the full mesh by nearest face and the graph cut then
+# places the boundaries at full resolution.  Measured on the held-out corpus
+# garments: the same accuracy as running it on the full mesh (up to 23k faces),
+# at a fraction of the time, and memory no longer grows with the input's size.
+NETWORK_FACES = 4000
+# Where decimation fails, the network runs on the full mesh, up to this many
+# faces (features and activations take about 2 kB per face).
+MAX_FULL_MESH_FACES = 200_000
 INFERENCE_THREADS = 1
 # Below this mean confidence the input probably is not a garment the model knows.
 LOW_CONFIDENCE = 0.6
@@ -110,8 +116,23 @@ def detect_category(prob: np.ndarray, card: dict, area: np.ndarray) -> str:
     return best or "any"
 
 
-def network_probabilities(net, graph, with_category: bool = False):
-    """(m, C) float64 class probabilities of every face (and the garment-type probabilities)."""
+def mirror_map(card: dict) -> np.ndarray | None:
+    """(C,) class index of every class in the mirror image, from the card (None for older cards)."""
+    names = card.get("mirror_classes")
+    if not names:
+        return None
+    index = {c: i for i, c in enumerate(card["classes"])}
+    return np.array([index[c] for c in names], dtype=np.int64)
+
+
+def network_probabilities(net, graph, with_category: bool = False, mirror: np.ndarray | None = None):
+    """(m, C) float64 class probabilities of every face (and the garment-type probabilities).
+
+    With ``mirror`` (see :func:`mirror_map`) the output is averaged over the
+    garment and its left/right mirror image (the mirror's classes mapped back):
+    the network was trained on both, and the average cancels the part of its
+    error that is not symmetric.
+    """
     import torch
 
     # One thread: on a busy machine two torch threads ran 4-15x slower than one
@@ -119,12 +140,20 @@ def network_probabilities(net, graph, with_category: bool = False):
     threads = torch.get_num_threads()
     torch.set_num_threads(INFERENCE_THREADS)
     try:
-        return _run_network(net, graph, with_category)
+        prob, cat = _run_network(net, graph)
+        if mirror is not None:
+            from garment_studio.segment.features import transform_graph
+
+            prob_m, cat_m = _run_network(net, transform_graph(graph, 0.0, mirror=True))
+            prob = 0.5 * (prob + prob_m[:, mirror])
+            prob /= prob.sum(axis=1, keepdims=True)
+            cat = None if cat is None else 0.5 * (cat + cat_m)
     finally:
         torch.set_num_threads(threads)
+    return (prob, cat) if with_category else prob
 
 
-def _run_network(net, graph, with_category):
+def _run_network(net, graph):
     import torch
 
     from garment_studio.segment.model import graph_to_batch
@@ -133,11 +162,7 @@ def _run_network(net, graph, with_category):
         batch = graph_to_batch(graph)
         logits, z = net(batch)
         prob = torch.softmax(logits.double(), dim=1).numpy()
-        if not with_category:
-            return prob
-        cat = None
-        if net.cfg.n_categories:
-            cat = net.category_probabilities(z, batch["area"]).numpy()
+        cat = net.category_probabilities(z, batch["area"]).numpy() if net.cfg.n_categories else None
         return prob, cat
 
 
@@ -190,7 +215,14 @@ def restrict(prob, card, graph, template=None, category=None, category_prob=None
     return prob, allowed, category
 
 
-def segment_garment(garment: Garment, model=None, template=None, refine: bool = True, category: str | None = None):
+def segment_garment(
+    garment: Garment,
+    model=None,
+    template=None,
+    refine: bool = True,
+    category: str | None = None,
+    mirror_average: bool = True,
+):
     """Segment ``garment`` into canonical panels.
 
     A generator: yields progress dicts ``{"stage": str, "fraction": float}``
@@ -211,9 +243,11 @@ def segment_garment(garment: Garment, model=None, template=None, refine: bool = 
         Run the graph-cut boundary refinement.
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
+    mirror_average : bool
+        Average the network over the garment and its mirror image (twice the
+        network time; see :func:`network_probabilities`).
     """
-    from garment_studio.segment.features import face_graph_features
-    from garment_studio.segment.graphcut import one_piece_per_label
+    from garment_studio.segment.features import face_graph_features, face_pairs
     from garment_studio.segment.graphcut import refine as graph_cut
 
     if garment.n_faces == 0:
@@ -226,52 +260,46 @@ def segment_garment(garment: Garment, model=None, template=None, refine: bool = 
     timings = {}
     yield {"stage": "load model", "fraction": 0.0}
     net, card = get_model(model)
-    work = garment
-    if garment.n_faces > MAX_NETWORK_FACES:
+    yield {"stage": "features", "fraction": 0.05}
+    t = time.perf_counter()
+    geometry = garment.with_labels(None, ())
+    work = geometry
+    if garment.n_faces > 1.5 * NETWORK_FACES:
         from garment_studio.segment.remesh import RemeshError, decimate
 
         try:
-            work = decimate(garment.with_labels(None, ()), MAX_NETWORK_FACES // 2, timeout=120.0)
+            work = decimate(geometry, NETWORK_FACES, timeout=max(20.0, garment.n_faces / 10_000))
         except RemeshError as exc:
-            raise SegmentationError(
-                f"the mesh has {garment.n_faces} faces (limit {MAX_NETWORK_FACES}) and could not be decimated: {exc}"
-            ) from None
-        notes.append(f"segmented a decimated copy ({work.n_faces} of {garment.n_faces} faces)")
-    yield {"stage": "features", "fraction": 0.05}
-    t = time.perf_counter()
+            if garment.n_faces > MAX_FULL_MESH_FACES:
+                raise SegmentationError(
+                    f"the mesh has {garment.n_faces} faces and could not be decimated for the network: {exc}"
+                ) from None
+            notes.append(f"could not decimate the mesh for the network ({exc}); ran it on all faces")
     try:
         graph = face_graph_features(work)
+        cut_graph = graph if work is geometry else face_pairs(geometry)
     except ValueError as exc:
         raise SegmentationError(f"cannot compute features: {exc}") from None
     timings["features"] = time.perf_counter() - t
     yield {"stage": "network", "fraction": 0.35}
     t = time.perf_counter()
-    prob, category_prob = network_probabilities(net, graph, with_category=True)
-    timings["network"] = time.perf_counter() - t
+    prob, category_prob = network_probabilities(
+        net, graph, with_category=True, mirror=mirror_map(card) if mirror_average else None
+    )
     prob, allowed, category = restrict(prob, card, graph, template, category, category_prob)
+    if work is not geometry:
+        from garment_studio.segment.remesh import nearest_faces
+
+        prob = prob[nearest_faces(work, garment.vertices, garment.faces)]
+    timings["network"] = time.perf_counter() - t
     yield {"stage": "graphcut", "fraction": 0.7}
     t = time.perf_counter()
     if refine:
-        labels = graph_cut(prob, graph, allowed=allowed)
+        labels = graph_cut(prob, cut_graph, allowed=allowed)
     else:
         labels = prob.argmax(axis=1)
     timings["graphcut"] = time.perf_counter() - t
     confidence = prob[np.arange(len(labels)), labels]
-    if work is not garment:
-        from garment_studio.mesh.topology import face_adjacency
-        from garment_studio.segment.remesh import nearest_faces
-
-        near = nearest_faces(work, garment.vertices, garment.faces)
-        labels, confidence = labels[near], confidence[near]
-        if refine:
-            # Nearest-face transfer can split a panel at its rim; restore one piece per label.
-            adj = face_adjacency(garment.faces)
-            fi = np.repeat(np.arange(garment.n_faces), 3)
-            fj = adj.reshape(-1)
-            ok = (fj >= 0) & (fi < fj)
-            score = np.zeros((garment.n_faces, len(card["classes"])))
-            score[np.arange(garment.n_faces), labels] = confidence
-            labels = one_piece_per_label(labels, score, np.stack([fi[ok], fj[ok]], 1))
     if float(np.mean(confidence)) < LOW_CONFIDENCE:
         notes.append(
             f"low confidence (mean {np.mean(confidence):.2f}): this may not be a {category} "

@@ -97,6 +97,23 @@ def mirror_class_map(garment: Garment, labels: np.ndarray, n_classes: int, min_a
     return out
 
 
+def class_mirror_map(samples, n_classes: int) -> np.ndarray:
+    """(C,) the class every class becomes in the left/right mirror image, by majority over training garments.
+
+    Used at inference to average the network's output over the garment and its
+    mirror image; classes never seen mirrored map to themselves.
+    """
+    votes = np.zeros((n_classes, n_classes))
+    seen = set()
+    for s in samples:
+        if s.mirror_map is None or s.name in seen:
+            continue
+        seen.add(s.name)
+        present = np.unique(s.labels)
+        votes[present, s.mirror_map[present]] += 1
+    return np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), np.arange(n_classes))
+
+
 def category_loop_counts(items) -> dict[str, list[int]]:
     """Major boundary loop counts seen per category in the training garments (skirt 2, pants 3, tops 4...)."""
     from garment_studio.segment.features import major_boundary_loops
@@ -202,6 +219,7 @@ def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=No
             "categories": categories,
             "category_classes": {c: sorted(classes[i] for i in v) for c, v in sorted(category_classes.items())},
             "category_loops": {c: sorted(v) for c, v in sorted(category_loops.items())},
+            "mirror_classes": [classes[k] for k in class_mirror_map(samples, len(classes))],
             "training": {
                 "garments": [it.name for it in items],
                 "designs": sorted({it.design for it in items}),

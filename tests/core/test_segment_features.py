@@ -103,3 +103,26 @@ def test_isolated_face_and_small_mesh():
     assert len(g.pairs) == 1
     # the isolated face still has its self loop
     assert ((g.src == 2) & (g.dst == 2)).sum() == 1
+
+
+def test_loop_distances_on_a_tube():
+    """An open tube (a skirt): distances to the waist and hem run straight up and down the tube."""
+    from garment_studio.mesh.procedural import tube_garment
+    from garment_studio.segment.features import FAR, loop_distance_features, normalised_vertices
+
+    tube = tube_garment(radius=16.0, height=60.0, n_around=48, n_up=24)
+    V, _ = normalised_vertices(tube)
+    d = loop_distance_features(V, tube.faces)
+    height = V[:, 1].max() - V[:, 1].min()
+    up = (V[:, 1] - V[:, 1].min()) / height  # 0 at the hem, 1 at the waist
+    # On this grid the shortest edge path from a ring to a loop runs straight along the tube.
+    assert np.allclose(d[:, 0], (1 - up) * height, atol=1e-6)  # top opening
+    assert np.allclose(d[:, 1], up * height, atol=1e-6)  # bottom opening
+    assert np.all(d[:, 2] == FAR)  # no side openings on a skirt
+    assert np.allclose(d[:, 3], np.minimum(up, 1 - up) * height, atol=1e-6)
+    assert np.allclose(d[:, 4], 1 - up, atol=1e-6)  # relative height: 0 at the waist, 1 at the hem
+    # Units and density do not matter: the same tube in metres, twice as fine.
+    fine = tube_garment(radius=0.16, height=0.60, n_around=96, n_up=48, units="m")
+    Vf, _ = normalised_vertices(fine)
+    df = loop_distance_features(Vf, fine.faces)
+    assert np.isclose(df[:, 0].max(), d[:, 0].max(), rtol=1e-3)  # the finer polygon has slightly more area

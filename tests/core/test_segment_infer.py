@@ -191,14 +191,36 @@ def test_restrict_by_template_category_and_mixture():
     assert allowed.tolist() == [0, 1]
 
 
-def test_huge_mesh_is_segmented_on_a_decimated_copy(skirt, tiny, monkeypatch):
-    """Above MAX_NETWORK_FACES the network runs on a decimated copy: memory stays bounded."""
-    from garment_studio.segment import infer
+def test_network_runs_on_a_decimated_copy(skirt, tiny, monkeypatch):
+    """The network sees about NETWORK_FACES faces whatever the input; the labels cover every input face."""
+    from garment_studio.segment import features, infer
 
-    monkeypatch.setattr(infer, "MAX_NETWORK_FACES", 1000)
+    seen = []
+    real = features.face_graph_features
+
+    def recording(garment):
+        seen.append(garment.n_faces)
+        return real(garment)
+
+    monkeypatch.setattr(features, "face_graph_features", recording)
+    monkeypatch.setattr(infer, "NETWORK_FACES", 1000)
     result = infer.segment(skirt, model=tiny, category="skirt")
-    assert result.labels.shape == (skirt.n_faces,)
-    assert any("decimated copy" in n for n in result.notes)
+    assert seen and max(seen) <= 1050 < skirt.n_faces
+    assert result.labels.shape == (skirt.n_faces,) and result.confidence.shape == (skirt.n_faces,)
+    # the graph cut ran at full resolution: every label is one connected piece of the input mesh
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from garment_studio.segment.features import face_pairs
+
+    pairs = face_pairs(skirt).pairs
+    for k in np.unique(result.labels):
+        keep = (result.labels[pairs[:, 0]] == k) & (result.labels[pairs[:, 1]] == k)
+        faces = np.flatnonzero(result.labels == k)
+        p = pairs[keep]
+        graph = coo_matrix((np.ones(len(p)), (p[:, 0], p[:, 1])), shape=(skirt.n_faces,) * 2)
+        _, comp = connected_components(graph, directed=False)
+        assert len(np.unique(comp[faces])) == 1
 
 
 def test_not_a_garment_does_not_crash():
@@ -274,3 +296,25 @@ def test_boundary_loop_count_rules_out_garment_types():
     graph = SimpleNamespace(area=np.full(2, 0.5), loops=7)
     _, _, cat = restrict(prob, card, graph, category_prob=np.array([0.9, 0.1]))
     assert cat == "x"
+
+
+def test_mirror_average_is_mirror_equivariant(skirt):
+    """With the mirror average, the mirrored garment gets exactly the mirrored classes."""
+    from garment_studio.segment.features import face_graph_features, transform_graph
+    from garment_studio.segment.infer import mirror_map, network_probabilities
+
+    net, card = load_model(DEFAULT_MODEL)
+    mirror = mirror_map(card)
+    names = card["classes"]
+    # the shipped card swaps left and right (learnt from the training garments' own geometry)
+    assert names[mirror[names.index("torso_front_left")]] == "torso_front_right"
+    assert names[mirror[names.index("pants_back_right")]] == "pants_back_left"
+    assert (mirror[mirror] == np.arange(len(names))).all()  # an involution
+    graph = face_graph_features(skirt)
+    p = network_probabilities(net, graph, mirror=mirror)
+    p_mirrored = network_probabilities(net, transform_graph(graph, 0.0, mirror=True), mirror=mirror)
+    assert np.allclose(p_mirrored, p[:, mirror], atol=1e-6)
+    # without the average the network alone is not equivariant (else the average would be pointless)
+    q = network_probabilities(net, graph)
+    q_mirrored = network_probabilities(net, transform_graph(graph, 0.0, mirror=True))
+    assert not np.allclose(q_mirrored, q[:, mirror], atol=1e-3)
