@@ -288,9 +288,9 @@ def segment_garment(
     )
     prob, allowed, category = restrict(prob, card, graph, template, category, category_prob)
     if work is not geometry:
-        from garment_studio.segment.remesh import nearest_faces
+        from garment_studio.segment.remesh import transfer_face_values
 
-        prob = prob[nearest_faces(work, garment.vertices, garment.faces)]
+        prob = transfer_face_values(work, prob, garment.vertices, garment.faces)
     timings["network"] = time.perf_counter() - t
     yield {"stage": "graphcut", "fraction": 0.7}
     t = time.perf_counter()

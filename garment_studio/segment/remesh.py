@@ -27,6 +27,37 @@ def nearest_faces(source: Garment, vertices: np.ndarray, faces: np.ndarray) -> n
     return np.asarray(nearest, dtype=np.int64)
 
 
+def transfer_face_values(source: Garment, values: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per-face ``values`` (m, k) of ``source`` interpolated at the centroids of another mesh's faces.
+
+    The values are averaged to the source's vertices (area weighted) and
+    interpolated linearly inside the nearest source face, so they vary
+    smoothly over the new mesh instead of in steps of the source's faces:
+    where the new mesh is finer, a boundary drawn on them (argmax) is a smooth
+    line rather than a staircase of coarse triangles.
+    """
+    import igl
+    import scipy.sparse as sp
+
+    V = np.asfortranarray(source.vertices, dtype=np.float64)
+    F = np.asarray(source.faces, dtype=np.int64)
+    values = np.asarray(values, dtype=np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    incidence = sp.csr_matrix(
+        (np.repeat(area, 3), (F.reshape(-1), np.repeat(np.arange(len(F)), 3))), shape=(len(V), len(F))
+    )
+    at_vertex = (incidence @ values) / np.maximum(np.asarray(incidence.sum(axis=1)), 1e-300)
+    cen = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64)[np.asarray(faces)].mean(axis=1))
+    _, nearest, closest = igl.point_mesh_squared_distance(cen, V, np.asfortranarray(F.astype(np.int32)))
+    tri = F[np.asarray(nearest, dtype=np.int64)]
+    bary = igl.barycentric_coordinates(
+        np.ascontiguousarray(closest), *(np.ascontiguousarray(V[tri[:, k]]) for k in range(3))
+    )
+    bary = np.clip(np.asarray(bary), 0.0, 1.0)
+    bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
+    return np.einsum("ik,ikc->ic", bary, at_vertex[tri])
+
+
 def transfer_labels(source: Garment, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(k,) int64 label of the source face nearest to each new face's centroid."""
     if source.labels is None:
@@ -75,16 +106,25 @@ def decimate(garment: Garment, n_faces: int, timeout: float = 20.0) -> Garment:
     forked child with a time and memory limit; past them :class:`RemeshError`.
     """
     import multiprocessing as mp
+    import os
+    import signal
 
     if n_faces >= garment.n_faces:
         return garment
     V = np.asfortranarray(garment.vertices)
     F = np.asfortranarray(garment.faces.astype(np.int32))
-    ctx = mp.get_context("fork")
-    receive, send = ctx.Pipe(duplex=False)
+    receive, send = mp.Pipe(duplex=False)
     memory = int(1.5e9 + 100 * (V.nbytes + F.nbytes))
-    child = ctx.Process(target=_decimate_child, args=(send, V, F, int(n_faces), memory), daemon=True)
-    child.start()
+    # A bare fork rather than multiprocessing.Process: the app segments in a
+    # daemonic worker process, and multiprocessing refuses children there.
+    pid = os.fork()
+    if pid == 0:
+        try:
+            receive.close()
+            _decimate_child(send, V, F, int(n_faces), memory)
+        finally:
+            os._exit(0)
+    send.close()
     try:
         if not receive.poll(timeout):
             raise RemeshError(f"decimation to {n_faces} faces did not finish within {timeout:.0f} s")
@@ -92,11 +132,12 @@ def decimate(garment: Garment, n_faces: int, timeout: float = 20.0) -> Garment:
     except EOFError:
         raise RemeshError("decimation failed (the worker process died)") from None
     finally:
-        if child.is_alive():
-            child.kill()
-        child.join()
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.waitpid(pid, 0)
         receive.close()
-        send.close()
     if isinstance(result, BaseException):
         raise RemeshError(f"decimation failed: {result}")
     return _rebuild(garment, *result)

@@ -126,3 +126,26 @@ def test_loop_distances_on_a_tube():
     Vf, _ = normalised_vertices(fine)
     df = loop_distance_features(Vf, fine.faces)
     assert np.isclose(df[:, 0].max(), d[:, 0].max(), rtol=1e-3)  # the finer polygon has slightly more area
+
+
+def test_decimation_works_inside_a_daemonic_worker(skirt):
+    """The app segments in a daemonic worker process; decimating there must not need multiprocessing children."""
+    import multiprocessing as mp
+
+    from garment_studio.segment.remesh import decimate
+
+    ctx = mp.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+
+    def work():
+        try:
+            send.send(decimate(skirt, 1000).n_faces)
+        except BaseException as exc:
+            send.send(repr(exc))
+
+    worker = ctx.Process(target=work, daemon=True)
+    worker.start()
+    assert receive.poll(60)
+    result = receive.recv()
+    worker.join()
+    assert isinstance(result, int) and 900 <= result <= 1000, result
