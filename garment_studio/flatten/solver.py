@@ -32,7 +32,8 @@ mm or m and at 5k or 30k faces::
   (so residuals are normal to the curve), plus ``alpha |r'|^2 + beta |r''|^2``
   (eq. 11-12, scaled by SMOOTH_SCALE).
 - ``E_inner``: key nodes (segment ends, control points) of mirrored segments of
-  one panel reflect through an axis refitted in every local step (eq. 13).
+  one panel reflect through an axis (eq. 13) whose direction is fitted after
+  stage 1 and whose offset is free: linear rows, in the factorised matrix.
 - ``E_seam``: the two sides of every sewn seam get the same length (times the
   template's ease), linearised along the stage-1 tangents of their lines and
   splines; these rows couple u and v and several panels, so they enter the
@@ -96,15 +97,23 @@ SYM_STIFFNESS = 0.1
 # that left dress_2002_004's skirt_panel_5 4 % too wide at the waist (D 0.0104
 # without symmetry, 0.0316 with it, still 0.0297 after 60 iterations).
 SYM_LINEAR_STIFFNESS = 1.0
+# Seam lengths join a cold solve only after the first third of stage 2, and which
+# seams are held is decided on the layout then: a straightened line can give a side
+# its true length, and holding a seam that the template calls plain but the true
+# pattern eases pulled both sides to their average.
+SEAM_LATE = True
 # A "straight" segment bending more than this share of its length after stage 1 is
-# left free: straightening it pulls the piece off its true pattern.  Measured on the
-# whole corpus (28 garments, 202 panels without darts), the bend comes from the
-# drape, not from misplaced corners: 70 % of the freed segments have both corners
-# within 2 mm of a true pattern corner (68 % of the held ones), and their true
-# edges are straight.  Panels within 1.1x libigl ARAP's truth rms / segments held:
-# 1 %: 95.0 % / 49.8 %; 1.25 %: 92.1 % / 54.8 %; 1.5 %: 90.1 % / 59.9 %;
-# 2 %: 89.6 % / 66.9 % (also 2 % only where both corners are seam junctions: 89.6 %).
-STRAIGHT_LIMIT = 0.01
+# left free.  The bend comes from the drape, not from misplaced corners: 70 % of
+# the freed segments have both corners within 2 mm of a true pattern corner (68 %
+# of the held ones), and 80 % of the straight segments bent by more than 1 % are
+# straight (within 0.5 %) in their true patterns.  Holding them once cost accuracy
+# because refitted symmetry targets froze the corners (see SYM_LINEAR_STIFFNESS) and
+# seams were held whose true pattern eases them (see SEAM_LATE); with both fixed,
+# corpus panels within 1.1x libigl ARAP's truth rms / straight and curved segments
+# held (20 garments, 235 panels): 1 %: 99.6 % / 49.8 %; 1.5 %: 95.3 % / 59.9 %;
+# 2 %: 94.5 % / 66.9 %; 2.5 %: 94.5 % / 70.2 %; 3 %: 94.9 % / 72.7 %, but one line
+# bent 2.8 % (16 mm) then stays 2.6 mm off straight, above the 0.5 mm target.
+STRAIGHT_LIMIT = 0.025
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
@@ -972,10 +981,13 @@ def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Tog
     seams = []
     notes = []
     free = set()
+    # Which seams to hold is decided on the latest layout: once the lines are straight
+    # a side may have taken its true length, away from its partner's (see SEAM_LATE).
+    Xl = X if Z is None else Z
     for e in system.seam_pairs:
         ca, cb = e["chains"]
-        la = float(np.linalg.norm(np.diff(X[ca], axis=0), axis=1).sum())
-        lb = float(np.linalg.norm(np.diff(X[cb], axis=0), axis=1).sum())
+        la = float(np.linalg.norm(np.diff(Xl[ca], axis=0), axis=1).sum())
+        lb = float(np.linalg.norm(np.diff(Xl[cb], axis=0), axis=1).sum())
         name = f"{system.panels[e['panels'][0]].name}.{e['a'][1].name} / {system.panels[e['panels'][1]].name}.{e['b'][1].name}"
         key = (system.panels[e["panels"][0]].name, e["a"][1].name)
         if set(e["panels"]) & set(pinned_panels):
@@ -1089,9 +1101,9 @@ class _Factor:
         # Seam lengths couple u and v (a length is measured along a direction), which
         # the separable matrix above cannot hold: they are a low-rank update, solved
         # with the Woodbury identity (one extra solve per seam, once per factorisation).
+        # Built on first use by the solve (see SEAM_LATE), not here.
         self.L_rows = None
-        if stage == 2 and fits is not None and toggles.seam and weights.sym > 0:
-            self.set_length_rows(system, weights, fits, toggles, None)
+        self.seam_wanted = stage == 2 and fits is not None and toggles.seam and weights.sym > 0
         self.seconds = time.perf_counter() - t0
 
     def set_length_rows(self, system, weights, fits, toggles, Z) -> None:
@@ -1544,8 +1556,11 @@ def solve(
         else _factor(system, weights, toggles, None, 1, None, pin_ids)
     )
     e = None
+    seam_rows = fac2.seam_wanted
+    if seam_rows and fac2.L_rows is None and not (start is None and SEAM_LATE):
+        fac2.set_length_rows(system, weights, fits, toggles, None)
     for it in range(n2):
-        if it == n2 // 2 and fac2.L_rows is not None and start is None:
+        if it == (n2 // 3 if SEAM_LATE else n2 // 2) and seam_rows and start is None:
             # Free (unconstrained) seam sides move in stage 2: measure their lengths
             # along where they are now (one refresh of the low-rank update).
             fac2.set_length_rows(system, weights, fits, toggles, Z)
