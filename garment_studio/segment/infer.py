@@ -33,6 +33,8 @@ MAX_FULL_MESH_FACES = 200_000
 INFERENCE_THREADS = 1
 # Below this mean confidence the input probably is not a garment the model knows.
 LOW_CONFIDENCE = 0.6
+# Below this probability of the detected garment type, the result says so.
+UNSURE_TYPE = 0.8
 
 
 class SegmentationError(ValueError):
@@ -166,6 +168,22 @@ def _run_network(net, graph):
         return prob, cat
 
 
+def garment_type_weights(card: dict, graph, category_prob) -> np.ndarray:
+    """Probability of each of the card's ``categories``: the network's garment-type head,
+    with the types the boundary-loop count rules out set to zero."""
+    cats = card["categories"]
+    weights = np.asarray(category_prob, dtype=np.float64).copy()
+    # Topological evidence: the number of major boundary loops (skirt 2, pants 3,
+    # tops and dresses 4 in the training corpus) rules garment types out.
+    loops_seen = card.get("category_loops", {})
+    loops = getattr(graph, "loops", -1)
+    fits = np.array([loops in loops_seen.get(c, []) for c in cats])
+    if loops >= 0 and loops_seen and fits.any():
+        weights = np.where(fits, weights, 0.0)
+        weights = weights / weights.sum() if weights.sum() > 0 else fits / fits.sum()
+    return weights
+
+
 def restrict(prob, card, graph, template=None, category=None, category_prob=None):
     """Keep the classes of the template / garment type and renormalise.
 
@@ -182,15 +200,7 @@ def restrict(prob, card, graph, template=None, category=None, category_prob=None
     if template is None and category is None and category_prob is not None and card.get("categories"):
         cats = card["categories"]
         index = {c: i for i, c in enumerate(card["classes"])}
-        weights = np.asarray(category_prob, dtype=np.float64).copy()
-        # Topological evidence: the number of major boundary loops (skirt 2, pants 3,
-        # tops and dresses 4 in the training corpus) rules garment types out.
-        loops_seen = card.get("category_loops", {})
-        loops = getattr(graph, "loops", -1)
-        fits = np.array([loops in loops_seen.get(c, []) for c in cats])
-        if loops >= 0 and loops_seen and fits.any():
-            weights = np.where(fits, weights, 0.0)
-            weights = weights / weights.sum() if weights.sum() > 0 else fits / fits.sum()
+        weights = garment_type_weights(card, graph, category_prob)
         keep = weights >= 0.05 * weights.max()
         keep &= weights >= 0.05
         mixed = np.zeros_like(prob)
@@ -252,6 +262,7 @@ def segment_garment(
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
+    given_category = category is not None
     if isinstance(template, str):
         from garment_studio.pattern.template import find_template
 
@@ -287,6 +298,15 @@ def segment_garment(
         net, graph, with_category=True, mirror=mirror_map(card) if mirror_average else None
     )
     prob, allowed, category = restrict(prob, card, graph, template, category, category_prob)
+    if template is None and category_prob is not None and card.get("categories") and not given_category:
+        weights = garment_type_weights(card, graph, category_prob)
+        order = np.argsort(-weights)
+        if weights[order[0]] < UNSURE_TYPE:
+            cats = card["categories"]
+            notes.append(
+                f"unsure of the garment type ({cats[order[0]]} {100 * weights[order[0]]:.0f} %, "
+                f"{cats[order[1]]} {100 * weights[order[1]]:.0f} %): choose the type if this is wrong"
+            )
     if work is not geometry:
         from garment_studio.segment.remesh import transfer_face_values
 

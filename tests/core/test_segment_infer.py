@@ -318,3 +318,15 @@ def test_mirror_average_is_mirror_equivariant(skirt):
     q = network_probabilities(net, graph)
     q_mirrored = network_probabilities(net, transform_graph(graph, 0.0, mirror=True))
     assert not np.allclose(q_mirrored, q[:, mirror], atol=1e-3)
+
+
+def test_an_unsure_garment_type_is_reported(skirt, monkeypatch):
+    from garment_studio.segment import infer
+
+    sure = infer.segment(skirt)
+    assert sure.category == "skirt" and not any("unsure" in n for n in sure.notes)
+    monkeypatch.setattr(infer, "UNSURE_TYPE", 1.01)  # any detection counts as unsure
+    unsure = infer.segment(skirt)
+    assert any(n.startswith("unsure of the garment type (skirt") for n in unsure.notes), unsure.notes
+    # a type the user chose is not second-guessed
+    assert not any("unsure" in n for n in infer.segment(skirt, category="skirt").notes)
