@@ -102,6 +102,10 @@ SYM_LINEAR_STIFFNESS = 1.0
 # its true length, and holding a seam that the template calls plain but the true
 # pattern eases pulled both sides to their average.
 SEAM_LATE = True
+# A panel takes the rotation-field restart of stage 1 when it has fewer inverted
+# faces, or as many and at most this share of the LSCM result's ARAP energy (see
+# _restart_stage1).
+RESTART_ENERGY_SHARE = 0.5
 # A "straight" segment bending more than this share of its length after stage 1 is
 # left free.  The bend comes from the drape, not from misplaced corners: 70 % of
 # the freed segments have both corners within 2 mm of a true pattern corner (68 %
@@ -965,15 +969,21 @@ def _tangents(
     )
 
 
-def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Toggles, Z=None, pinned_panels=()):
+def _seam_length_rows(
+    system: System, weights: Weights, fits: dict, toggles: Toggles, Z=None, pinned_panels=(), reuse: bool = False
+):
     """(r, 2n) rows ``length_a - ease * length_b`` linearised along the fitted tangents, and weights.
 
     Seams of panels with pinned vertices (``pinned_panels``) are left free: the pins
     set that side's length where the user put its corners, and a length row that
     cannot close its gap pushed vertices along the seam (folds 60 mm from a corner
     dragged 15 mm on the skirt sample) or, retargeted, diverged.
+
+    ``reuse``: hold the seams the last cold solve decided to hold (a warm re-solve
+    keeps them, whatever its start's lengths now).
     """
     X = system.cache.get("fit_layout")
+    decided = system.cache.get("seam_decision") if reuse else None
     if X is None or not system.seam_pairs:
         return None, None
     n = system.n_unknowns
@@ -996,7 +1006,10 @@ def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Tog
         elif abs(e["ease"] - 1.0) > MAX_EASE:
             free.add(key)
             notes.append(f"seam {name}: eased {e['ease']:.3f} (gathered), its length is left free")
-        elif lb <= 0 or abs(la / lb / e["ease"] - 1.0) > MAX_EASE:
+        elif decided is not None and key not in decided:
+            free.add(key)
+            notes.append(f"seam {name}: left free by the solve this one starts from")
+        elif decided is None and (lb <= 0 or abs(la / lb / e["ease"] - 1.0) > MAX_EASE):
             free.add(key)
             # The flattening already makes the sides differ far more than the template's
             # ease: the seam is gathered or eased in truth (the welded 3D mesh hides it).
@@ -1009,6 +1022,8 @@ def _seam_length_rows(system: System, weights: Weights, fits: dict, toggles: Tog
     system.cache["seam_problems"] = notes
     system.cache["free_seams"] = free
     system.cache["held_seams"] = [(e["chains"][0], e["chains"][1], float(e["ease"])) for e in seams]
+    if decided is None:
+        system.cache["seam_decision"] = {(system.panels[e["panels"][0]].name, e["a"][1].name) for e in seams}
     if not seams:
         return None, None
     for r, e in enumerate(seams):
@@ -1106,11 +1121,11 @@ class _Factor:
         self.seam_wanted = stage == 2 and fits is not None and toggles.seam and weights.sym > 0
         self.seconds = time.perf_counter() - t0
 
-    def set_length_rows(self, system, weights, fits, toggles, Z) -> None:
+    def set_length_rows(self, system, weights, fits, toggles, Z, reuse: bool = False) -> None:
         """(Re)build the seam-length rows and their Woodbury factors; free segments'
         directions from layout ``Z`` (None: the stage-1 layout)."""
         if True:
-            rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels)
+            rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels, reuse)
             if rows is not None and rows.shape[0] and self.Cn is not None:
                 n = system.n_unknowns
                 Ct = rows.T.toarray()  # (2n, r)
@@ -1306,30 +1321,37 @@ def _flipped_count(system: System, Z: np.ndarray, i: int) -> int:
     return int(np.sum(~(s > 0)))
 
 
-def _restart_flipped(system: System, Z: np.ndarray, fac1, weights: Weights, failed: set, iterations: int):
-    """Stage 1 again, from the rotation-field start, for every panel that stage 1 left with inverted faces.
+def _panel_rigid_energies(system: System, Z: np.ndarray) -> np.ndarray:
+    """(panels,) every panel's ARAP energy (area-weighted distance of its faces from rotations)."""
+    J = _jacobians(system, Z)
+    err = system.face_weight * np.sum((J - _closest_rotations(J)) ** 2, axis=(1, 2))
+    return np.bincount(system.face_panel.astype(np.int64), weights=err, minlength=len(system.panels))
+
+
+def _restart_stage1(system: System, Z: np.ndarray, fac1, weights: Weights, failed: set, iterations: int):
+    """Stage 1 again from the rotation-field start; per panel the better of the two results.
 
     LSCM's scale drifts along long curved panels, and from a badly bent start the
-    local/global iterations stop in a local minimum with a kink and inverted
-    triangles (skirt_1004_001's circle-skirt front: 8 flips, 260 mm rms off its
-    true pattern).  The rotation-field start (:mod:`garment_studio.flatten.rotation_field`)
-    keeps every face's size and spreads the drape's curvature over the rotations,
-    and lands that panel upright with no flips (92 mm).  It is not the default:
-    on long thin strips (waistbands, flounces) it bends the strip along the
-    drape's curvature, further from their straight true patterns than LSCM
-    (corpus panels within 1.1x of libigl ARAP's truth rms: 95.7 % with LSCM
-    everywhere, 88.5 % with the rotation field everywhere).  A restarted panel
-    keeps whichever of the two results has fewer inverted faces.
+    local/global iterations stop in a local minimum: skirt_1004_001's circle-skirt
+    front kept a kink with 8 inverted triangles, 262 mm rms off its true pattern,
+    and skirt_2003_002's skirt panels an "S" 170 mm off.  The rotation-field start
+    (:mod:`garment_studio.flatten.rotation_field`) keeps every face's size and
+    spreads the drape's curvature over the rotations: 92, 42 and 47 mm, no flips.
+    It is not better everywhere: on long thin strips (waistbands, flounces) it
+    bends the strip along the drape's curvature, away from their straight true
+    patterns, at an ARAP energy no lower than LSCM's.  So a panel takes the
+    restarted result where it has fewer inverted faces, or as many and at most
+    RESTART_ENERGY_SHARE of the ARAP energy (measured on the corpus: every panel
+    that switched came closer to its true pattern, mean rms 9.8 -> 8.4 mm; taking
+    the restart at any lower energy instead: 94.5 % -> 91.5 % of panels within
+    1.1x libigl ARAP's truth rms).  Costs one rotation field per panel and
+    ``iterations`` more stage-1 steps.
     """
     from garment_studio.flatten.rotation_field import rotation_field_layout
 
-    bad = [i for i in range(len(system.panels)) if _flipped_count(system, Z, i)]
-    if not bad:
-        return Z
     Zr = Z.copy()
     restarted = []
-    for i in bad:
-        p = system.panels[i]
+    for i, p in enumerate(system.panels):
         block = slice(p.offset, p.offset + p.n)
         try:
             uv = rotation_field_layout(p.V3, p.faces)
@@ -1343,15 +1365,17 @@ def _restart_flipped(system: System, Z: np.ndarray, fac1, weights: Weights, fail
         restarted.append(i)
     if not restarted:
         return Z
-    # Stage 1's matrix is block diagonal per panel: iterating all of them and keeping
-    # only the restarted panels' rows leaves the others exactly as they were.
+    # Stage 1's matrix is block diagonal per panel: the restarted panels iterate
+    # independently of the others.
     for _ in range(iterations):
         _, _, _, rhs = _iterate(system, Zr, fac1, weights, 1)
         Zr = _finite_or_previous(system, fac1.solve(rhs), Zr, failed)
     out = Z.copy()
+    energy_r, energy = _panel_rigid_energies(system, Zr), _panel_rigid_energies(system, Z)
     for i in restarted:
         p = system.panels[i]
-        if _flipped_count(system, Zr, i) < _flipped_count(system, Z, i):
+        flips_r, flips = _flipped_count(system, Zr, i), _flipped_count(system, Z, i)
+        if flips_r < flips or (flips_r == flips and energy_r[i] < RESTART_ENERGY_SHARE * energy[i]):
             out[p.offset : p.offset + p.n] = Zr[p.offset : p.offset + p.n]
     return out
 
@@ -1520,7 +1544,7 @@ def solve(
             e = _energies(system, Z, J, R, T_s, weights, toggles, None)
             Z = Znew
             yield SolveStep(1, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
-        Z = _restart_flipped(system, Z, fac1, weights, failed, stage1_iterations)
+        Z = _restart_stage1(system, Z, fac1, weights, failed, stage1_iterations)
         Z = _orient(system, Z)
         if len(pin_ids):
             Z = _align_pinned(system, Z, pin_ids, pin_targets)
@@ -1558,7 +1582,8 @@ def solve(
     e = None
     seam_rows = fac2.seam_wanted
     if seam_rows and fac2.L_rows is None and not (start is None and SEAM_LATE):
-        fac2.set_length_rows(system, weights, fits, toggles, None)
+        # A warm start holds the seams the solve that made its start held.
+        fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=start is not None)
     for it in range(n2):
         if it == (n2 // 3 if SEAM_LATE else n2 // 2) and seam_rows and start is None:
             # Free (unconstrained) seam sides move in stage 2: measure their lengths

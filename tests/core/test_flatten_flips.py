@@ -11,7 +11,7 @@ from garment_studio.flatten.solver import (
     Weights,
     _factor,
     _flipped_count,
-    _restart_flipped,
+    _restart_stage1,
     initial_layout,
     prepare,
     run,
@@ -66,7 +66,7 @@ def test_stage1_restart_replaces_a_panel_left_with_inverted_faces():
     Z[p.offset : p.offset + p.n] *= np.array([-1.0, 1.0])
     assert _flipped_count(system, Z, 0) == len(faces)
     fac1 = _factor(system, Weights(), Toggles(), None, 1, None)
-    out = _restart_flipped(system, Z, fac1, Weights(), set(), 5)
+    out = _restart_stage1(system, Z, fac1, Weights(), set(), 5)
     assert _flipped_count(system, out, 0) == 0
     assert _rigid_rms(flat[p.vmap], out[p.offset : p.offset + p.n]) < 0.01 * 300.0
 
