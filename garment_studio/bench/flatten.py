@@ -140,9 +140,20 @@ def bench_garment(cg, template: str, repeat: int) -> dict:
         "libigl LSCM": (t_lscm, _metrics(system, _as_step(system, lscm), garment, truth, off)),
         "libigl LSCM + ARAP (10 it.)": (t_arap, _metrics(system, _as_step(system, arap), garment, truth, off)),
     }
+    fits = system.cache.get("fits", {})
+    kinds = {(p.name, sg.name): sg.kind for p in system.panels for sg in p.segments}
+    held = {"straight": [0, 0], "curve": [0, 0]}
+    for key, fit in fits.items():
+        entry = held[kinds.get(key, "curve")]
+        entry[0] += "skip" not in fit
+        entry[1] += 1
+    # Which seams the constrained solve held (the warm re-solve above keeps its decision).
+    seams = [len(system.cache.get("held_seams") or []), len(system.seam_pairs)]
     return {
         "name": cg.name,
         "faces": garment.n_faces,
+        "held": held,
+        "seams_held": seams,
         "panels": len(system.panels),
         "template": match.template or "labels only",
         "t_match": t_match,
@@ -352,6 +363,35 @@ def run(args) -> int:
                 f"vs ARAP {np.mean([p['arap'] for p in group]):.2f} mm ({100 * np.mean([p['arap_share'] for p in group]):.2f} %); "
                 f"ours without constraints {np.mean([p['off'] for p in group]):.2f} mm"
             )
+        straight = np.sum([r["held"]["straight"] for r in rows], axis=0)
+        curve = np.sum([r["held"]["curve"] for r in rows], axis=0)
+        seams = np.sum([r["seams_held"] for r in rows], axis=0)
+        out.append(
+            f"- template segments held as constraints: {straight[0] + curve[0]}/{straight[1] + curve[1]} "
+            f"({100 * (straight[0] + curve[0]) / max(straight[1] + curve[1], 1):.1f} %): straight "
+            f"{straight[0]}/{straight[1]}, curves {curve[0]}/{curve[1]}; seams held to their length "
+            f"{seams[0]}/{seams[1]}"
+        )
+        flips = sum(r["rows"]["ours, constraints on"][1]["total"]["flipped"] for r in rows)
+        flips_off = sum(r["rows"]["ours, constraints off"][1]["total"]["flipped"] for r in rows)
+        flips_arap = sum(r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["flipped"] for r in rows)
+        out.append(
+            f"- flipped triangles over the corpus: {flips} constrained, {flips_off} unconstrained "
+            f"(libigl LSCM + ARAP: {flips_arap})"
+        )
+        shear = {
+            k: [r["rows"][k][1]["total"]["shear_mean_deg"] for r in rows]
+            for k in ("ours, constraints on", "libigl LSCM + ARAP (10 it.)")
+        }
+        shear_max = [
+            max((m["shear_max_deg"] for m in r["rows"]["ours, constraints on"][1]["pieces"].values()), default=0.0)
+            for r in rows
+        ]
+        out.append(
+            f"- shear (area-weighted mean per garment, degrees): ours median {np.median(shear['ours, constraints on']):.2f}, "
+            f"worst {np.max(shear['ours, constraints on']):.2f} (ARAP {np.median(shear['libigl LSCM + ARAP (10 it.)']):.2f}, "
+            f"{np.max(shear['libigl LSCM + ARAP (10 it.)']):.2f}); largest on one face {np.max(shear_max):.1f}"
+        )
         allp = per_panel
         if allp:
             ok = [p for p in allp if p["ours"] <= 1.1 * p["arap"]]
@@ -362,6 +402,21 @@ def run(args) -> int:
             out.append(
                 f"- D over libigl ARAP's D per panel: median {np.median(D_ratio):.2f}, 90th percentile {np.percentile(D_ratio, 90):.2f}"
             )
+            garment_ratio = [
+                (
+                    r["rows"]["ours, constraints on"][1]["total"]["D"]
+                    / r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"],
+                    r["name"],
+                )
+                for r in rows
+                if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0
+            ]
+            if garment_ratio:
+                worst = max(garment_ratio)
+                out.append(
+                    f"- D over libigl ARAP's D per garment (target: at most 2): median "
+                    f"{np.median([g for g, _ in garment_ratio]):.2f}, worst {worst[0]:.2f} ({worst[1]})"
+                )
         out += ["", "Per garment (constraints on):", ""] + _table(
             [
                 {
