@@ -984,6 +984,7 @@ def _seam_length_rows(
     """
     X = system.cache.get("fit_layout")
     decided = system.cache.get("seam_decision") if reuse else None
+    note_of: dict = {}
     if X is None or not system.seam_pairs:
         return None, None
     n = system.n_unknowns
@@ -1008,7 +1009,8 @@ def _seam_length_rows(
             notes.append(f"seam {name}: eased {e['ease']:.3f} (gathered), its length is left free")
         elif decided is not None and key not in decided:
             free.add(key)
-            notes.append(f"seam {name}: left free by the solve this one starts from")
+            why = system.cache.get("seam_decision_notes", {}).get(key)
+            notes.append(why or f"seam {name}: left free by the solve this one starts from")
         elif decided is None and (lb <= 0 or abs(la / lb / e["ease"] - 1.0) > MAX_EASE):
             free.add(key)
             # The flattening already makes the sides differ far more than the template's
@@ -1019,11 +1021,14 @@ def _seam_length_rows(
             )
         else:
             seams.append(e)
+        if key in free and notes:
+            note_of[key] = notes[-1]
     system.cache["seam_problems"] = notes
     system.cache["free_seams"] = free
     system.cache["held_seams"] = [(e["chains"][0], e["chains"][1], float(e["ease"])) for e in seams]
     if decided is None:
         system.cache["seam_decision"] = {(system.panels[e["panels"][0]].name, e["a"][1].name) for e in seams}
+        system.cache["seam_decision_notes"] = note_of
     if not seams:
         return None, None
     for r, e in enumerate(seams):
