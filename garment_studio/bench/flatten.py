@@ -348,6 +348,7 @@ def run(args) -> int:
                         "arap_max": arap[name]["truth"]["max_mm"],
                         "D": m["D"],
                         "D_arap": arap[name]["D"],
+                        "grain": m["truth"].get("grain_deg", float("nan")),
                     }
                 )
         out += ["", "## Against the true patterns (whole corpus)", ""]
@@ -392,6 +393,30 @@ def run(args) -> int:
             f"worst {np.max(shear['ours, constraints on']):.2f} (ARAP {np.median(shear['libigl LSCM + ARAP (10 it.)']):.2f}, "
             f"{np.max(shear['libigl LSCM + ARAP (10 it.)']):.2f}); largest on one face {np.max(shear_max):.1f}"
         )
+        grain = np.array([p["grain"] for p in per_panel])
+        if len(grain) and np.any(np.isfinite(grain)):
+            off = sorted(((p["grain"], p["panel"]) for p in per_panel if p["grain"] > 5), reverse=True)
+            kinds: dict[str, list[float]] = {}
+            for g, name in off:
+                kinds.setdefault(
+                    "_".join(
+                        w for w in name.split("_") if w not in ("left", "right", "front", "back") and not w.isdigit()
+                    ),
+                    [],
+                ).append(g)
+            out.append(
+                f"- grain (our warp +v against the true pattern's +y): median {np.nanmedian(grain):.1f} deg, "
+                f"90th percentile {np.nanpercentile(grain, 90):.1f}; {len(off)}/{len(grain)} pieces more than 5 deg off"
+                + (
+                    ": "
+                    + ", ".join(
+                        f"{k} {len(v)} (up to {max(v):.0f})"
+                        for k, v in sorted(kinds.items(), key=lambda kv: -max(kv[1]))
+                    )
+                    if off
+                    else ""
+                )
+            )
         allp = per_panel
         if allp:
             ok = [p for p in allp if p["ours"] <= 1.1 * p["arap"]]

@@ -180,7 +180,8 @@ def truth_deviation(uv: np.ndarray, truth: np.ndarray, faces: np.ndarray | None 
     -------
     dict
         ``rms_mm``, ``max_mm``, ``rms_share`` / ``max_share`` (of the true
-        bounding-box diagonal), ``hausdorff_mm``, ``area_error`` (relative).
+        bounding-box diagonal), ``grain_deg`` (angle between our +v and the true
+        pattern's +y, either way along), ``hausdorff_mm``, ``area_error`` (relative).
     """
     ok = np.all(np.isfinite(uv), axis=1) & np.all(np.isfinite(truth), axis=1)
     A, B = truth[ok], uv[ok]
@@ -193,6 +194,9 @@ def truth_deviation(uv: np.ndarray, truth: np.ndarray, faces: np.ndarray | None 
         "max_mm": float(d.max()),
         "rms_share": float(np.sqrt(np.mean(d**2)) / diag),
         "max_share": float(d.max() / diag),
+        # Our warp (+v) in the true pattern's frame after the alignment, against the true
+        # pattern's +y (a GarmentCode panel's own vertical, its grain), sign free.
+        "grain_deg": float(np.degrees(np.arctan2(abs(R[0, 1]), abs(R[1, 1])))),
     }
     if faces is not None:
         from garment_studio.mesh.topology import boundary_loops
