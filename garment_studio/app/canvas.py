@@ -8,6 +8,17 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from garment_studio.app.palette import CURVE_RGB, OPEN_RGB, STRAIGHT_RGB, panel_rgb
 
 _SEAM_COLORS = [QtGui.QColor.fromHsv(int(h), 200, 170) for h in np.linspace(0, 330, 12)]
+# Layout: a piece whose slot covers less than this share of the largest one's is "small" and goes last.
+SMALL_PIECE_SHARE = 0.05
+LAYOUT_ROUNDS = 8  # at most this many rounds of layout and fit to find the zoom that sizes the labels
+LABEL_PAD_PX = 10.0  # room around a name label, in view pixels
+DOT_PX = 8.0  # a corner dot's diameter, in view pixels
+
+
+def _label_font() -> QtGui.QFont:
+    font = QtGui.QFont()
+    font.setPointSize(8)
+    return font
 
 
 def _path(points: np.ndarray, closed: bool, max_points: int | None = None) -> QtGui.QPainterPath:
@@ -149,6 +160,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self.show_notches = True
         self._items: dict[str, dict] = {}
         self._slots: dict[str, tuple[float, float]] = {}  # panel -> (slot width, slot height), never shrinks
+        self._label_below: dict[str, bool] = {}  # panel -> its name label is drawn under it (a small piece)
+        self._layout_rect: QtCore.QRectF | None = None  # scene rect of the slots of the last layout
         self._message = None
         self._psg_name: dict[str, str] = {}
         self._auto_fit = True
@@ -191,6 +204,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                 self.scene().removeItem(item)
         self._items = {}
         self._slots = {}
+        self._layout_rect = None
         self.placed = {}
         self.offsets = {}
         self._held_offsets = {}
@@ -238,6 +252,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                 self.scene().removeItem(item)
         self._draw_seams(frame.final)
         rect = self.scene().itemsBoundingRect()
+        if self._layout_rect is not None:
+            rect = rect.united(self._layout_rect)
         self.scene().setSceneRect(rect.adjusted(-50, -50, 50, 50))
         if self._auto_fit:
             self.fit()
@@ -249,6 +265,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
 
     def fit(self) -> None:
         rect = self.scene().itemsBoundingRect()
+        if self._layout_rect is not None and self.placed:
+            rect = rect.united(self._layout_rect)
         if rect.isValid() and rect.width() > 0:
             self.fitInView(rect.adjusted(-20, -20, 20, 20), QtCore.Qt.KeepAspectRatio)
 
@@ -257,13 +275,24 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         return np.concatenate([self.placed[n] for n in sorted(self.placed)]) if self.placed else np.zeros((0, 2))
 
     # ---------------------------------------------------------- layout
+    def _label_px(self, name: str) -> tuple[float, float]:
+        """Width and height in view pixels of a panel's name label (it ignores the zoom)."""
+        metrics = QtGui.QFontMetricsF(_label_font())
+        return metrics.horizontalAdvance(name), metrics.height()
+
     def _layout(self, frame, names) -> dict[str, np.ndarray]:
         """Offsets packing the panels in shelves (rows), each in a slot that only grows.
 
         Slots never shrink, so pieces do not jump while a solve animates.
-        Names sort left/right and front/back pairs next to each other; a row
-        closes when it would get wider than the view's aspect allows for the
-        total slot area.
+        Names sort left/right and front/back pairs next to each other; small
+        pieces (often stray bits of a wrong segmentation, e.g. cuff slivers)
+        come last.  A row closes when it would get wider than the view's
+        aspect allows for the total slot area.
+
+        Name labels and corner dots keep their size in pixels whatever the
+        zoom, so a slot is also at least as wide as its label at the zoom the
+        fit will give (found by a few rounds of layout and fit); a piece too
+        small to hold its label gets the label under it, in its own slot.
         """
         sizes = {}
         for name in names:
@@ -273,23 +302,58 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             sw, sh = self._slots.get(name, (0.0, 0.0))
             self._slots[name] = (max(sw, (hi - lo)[0]), max(sh, (hi - lo)[1]))
             sizes[name] = (lo, hi)
+        self._label_below = {}
         if not names:
             return {}
-        gap = 0.06 * max(max(self._slots[n]) for n in names)
-        area = sum((self._slots[n][0] + gap) * (self._slots[n][1] + gap) for n in names)
+        largest = max(self._slots[n][0] * self._slots[n][1] for n in names)
+        small = {n for n in names if self._slots[n][0] * self._slots[n][1] < SMALL_PIECE_SHARE * largest}
+        names = sorted(names, key=lambda n: n in small)  # stable: the name order within each group
         view = self.viewport().size()
-        aspect = max(view.width(), 1) / max(view.height(), 1)
-        row_width = max(np.sqrt(area * aspect), max(self._slots[n][0] for n in names) + gap)
-        offsets, x, y, row_h = {}, 0.0, 0.0, 0.0
-        for name in names:
-            w, h = self._slots[name]
-            if x > 0 and x + w > row_width:
-                x, y, row_h = 0.0, y + row_h + gap, 0.0
-            lo, hi = sizes[name]
-            slot_center = np.array([x + w / 2, -(y + h / 2)])
-            offsets[name] = (lo + hi) / 2 - slot_center
-            x += w + gap
-            row_h = max(row_h, h)
+        # Less a scroll bar's width each way: the bars may come with the new scene rect.
+        bar = self.style().pixelMetric(QtWidgets.QStyle.PM_ScrollBarExtent)
+        vw, vh = max(view.width() - bar, 1), max(view.height() - bar, 1)
+        label_px = {n: self._label_px(n) for n in names}
+        px_per_mm = None  # unknown before the first round: no room for labels yet
+        for _ in range(LAYOUT_ROUNDS):
+            slots, below = {}, {}
+            for n in names:
+                w, h = self._slots[n]
+                if px_per_mm is not None:
+                    lw, lh = (label_px[n][0] + LABEL_PAD_PX) / px_per_mm, (label_px[n][1] + LABEL_PAD_PX) / px_per_mm
+                    dot = 2 * DOT_PX / px_per_mm
+                    # The label fits inside the piece (as drawn now) only when the piece is clearly bigger than it.
+                    pw, ph = sizes[n][1] - sizes[n][0]
+                    below[n] = pw < lw or ph < 3 * lh
+                    w, h = max(w, lw, dot), max(h, dot) + (lh if below[n] else 0.0)
+                slots[n] = (w, h)
+            gap = 0.06 * max(max(slots[n]) for n in names)
+            if px_per_mm is not None:
+                gap = max(gap, LABEL_PAD_PX / px_per_mm)
+            area = sum((slots[n][0] + gap) * (slots[n][1] + gap) for n in names)
+            row_width = max(np.sqrt(area * vw / vh), max(slots[n][0] for n in names) + gap)
+            offsets, x, y, row_h, width = {}, 0.0, 0.0, 0.0, 0.0
+            for name in names:
+                w, h = slots[name]
+                if x > 0 and x + w > row_width:
+                    x, y, row_h = 0.0, y + row_h + gap, 0.0
+                lo, hi = sizes[name]
+                piece_h = hi[1] - lo[1]
+                # The piece sits at the top of its slot when its label goes under it.
+                top = y + (piece_h / 2 if below.get(name) else h / 2)
+                offsets[name] = (lo + hi) / 2 - np.array([x + w / 2, -top])
+                x += w + gap
+                width = max(width, x - gap)
+                row_h = max(row_h, h)
+            height = y + row_h
+            # What fit() will give: the layout with its 20 mm margins in the viewport.
+            fitted = min(vw / (width + 40.0), vh / (height + 40.0))
+            if px_per_mm is not None and fitted >= px_per_mm:
+                break  # the labels were sized for this zoom or a closer one: they fit
+            # Only ever zoom out, so the rounds settle (the rows reflow as slots grow).
+            px_per_mm = fitted if px_per_mm is None else min(fitted, px_per_mm)
+        self._label_below = below
+        # The slots, labels under small pieces included (their size in the scene's bounding rect is in pixels).
+        self._layout_rect = QtCore.QRectF(0.0, 0.0, width, height)
         return offsets
 
     # --------------------------------------------------------- drawing
@@ -301,9 +365,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         fill.setData(0, name)
         fill.setZValue(0)
         label = scene.addSimpleText(name)
-        font = label.font()
-        font.setPointSize(8)
-        label.setFont(font)
+        label.setFont(_label_font())
         label.setFlag(QtWidgets.QGraphicsItem.ItemIgnoresTransformations)
         label.setZValue(5)
         items = {
@@ -400,10 +462,18 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             if self.show_grain and self.garment is not None:
                 items["extras"].append(self._grain(name, uv, boundary))
             items["all"].extend(items["extras"])
-        center = uv[outline.loops[0]].mean(axis=0) if outline.loops else uv.mean(axis=0)
         width = items["label"].boundingRect().width()
-        items["label"].setPos(float(center[0]), float(-center[1]))
-        items["label"].setTransform(QtGui.QTransform.fromTranslate(-width / 2, -6))
+        if self._label_below.get(name):
+            # Too small to hold its name: the label goes under the piece (the layout left room there).
+            ok = np.isfinite(uv).all(axis=1)
+            pts = uv[ok] if ok.any() else np.zeros((1, 2))
+            center = np.array([(pts[:, 0].min() + pts[:, 0].max()) / 2, pts[:, 1].min()])
+            items["label"].setPos(float(center[0]), float(-center[1]))
+            items["label"].setTransform(QtGui.QTransform.fromTranslate(-width / 2, LABEL_PAD_PX / 2))
+        else:
+            center = uv[outline.loops[0]].mean(axis=0) if outline.loops else uv.mean(axis=0)
+            items["label"].setPos(float(center[0]), float(-center[1]))
+            items["label"].setTransform(QtGui.QTransform.fromTranslate(-width / 2, -6))
         self._style_panel(name, items)
 
     def _style_panel(self, name: str, items: dict) -> None:
@@ -477,8 +547,9 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             mid = (ca + cb) / 2
             d = cb - ca
             n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12)
-            extent = float(np.ptp(uv @ n)) * 0.55
-            a, b = mid - extent * n, mid + extent * n
+            # Across the piece and no further (a longer line ran into the pieces laid out beside it).
+            across = uv @ n
+            a, b = mid + (across.min() - mid @ n) * n, mid + (across.max() - mid @ n) * n
             pen = QtGui.QPen(QtGui.QColor(150, 0, 150), 1.5, QtCore.Qt.DashDotLine)
             pen.setCosmetic(True)
             item = self.scene().addLine(float(a[0]), float(-a[1]), float(b[0]), float(-b[1]), pen)

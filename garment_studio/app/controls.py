@@ -38,9 +38,22 @@ class SegmentationPanel(QtWidgets.QGroupBox):
         self.source_label = QtWidgets.QLabel("No garment")
         self.source_label.setWordWrap(True)
         form.addRow(self.source_label)
+        self.warnings = QtWidgets.QLabel()
+        self.warnings.setWordWrap(True)
+        self.warnings.setTextFormat(QtCore.Qt.RichText)
+        self.warnings.setStyleSheet("QLabel { color: #8a4b00; }")
+        self.warnings.setVisible(False)
+        form.addRow(self.warnings)
         self.note = QtWidgets.QLabel()
         self.note.setWordWrap(True)
         form.addRow(self.note)
+
+    def set_warnings(self, warnings) -> None:
+        """What to check in the labels (the model's notes, suspiciously small pieces), one paragraph each."""
+        import html
+
+        self.warnings.setVisible(bool(warnings))
+        self.warnings.setText("".join(f"<p style='margin:2px 0'>⚠ {html.escape(w)}</p>" for w in warnings))
 
     def set_capability(self, segmentation: str | None, refine: str | None) -> None:
         self.run_button.setEnabled(segmentation is None)
@@ -97,7 +110,12 @@ class QAPanel(QtWidgets.QGroupBox):
         form.addRow(undo_row)
         form.addRow(QtWidgets.QLabel("Template match problems"))
         self.problems = QtWidgets.QListWidget()
-        self.problems.setMaximumHeight(110)
+        self.problems.setMaximumHeight(150)
+        # Problems are sentences: wrap them instead of cutting them off at the dock's edge.
+        self.problems.setWordWrap(True)
+        self.problems.setResizeMode(QtWidgets.QListView.Adjust)
+        self.problems.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.problems.setVerticalScrollMode(QtWidgets.QAbstractItemView.ScrollPerPixel)
         self.problems.itemClicked.connect(lambda item: self.problem_selected.emit(item.text()))
         form.addRow(self.problems)
         self.note = QtWidgets.QLabel()
@@ -118,7 +136,9 @@ class QAPanel(QtWidgets.QGroupBox):
     def set_problems(self, problems, note: str | None) -> None:
         self.problems.clear()
         for p in problems:
-            self.problems.addItem(p)
+            item = QtWidgets.QListWidgetItem(p)
+            item.setToolTip(f"{p}\n(click to select the faces concerned)")
+            self.problems.addItem(item)
         if not problems and note is None:
             self.problems.addItem("No problems: the segmentation matches the template")
         self.note.setVisible(bool(note))

@@ -9,6 +9,7 @@ instead of results.  Nothing here imports Qt.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 from collections.abc import Generator
@@ -56,6 +57,7 @@ class Segmentation:
     garment_type: str | None = None
     source: str = "model"  # "model", "file" or "project"
     probabilities: np.ndarray | None = None  # (m, k) when the model gives them (for refinement)
+    notes: tuple[str, ...] = ()  # the model's warnings (unsure garment type, low confidence, decimation)
 
 
 @dataclass(frozen=True, eq=False)
@@ -291,6 +293,7 @@ def _as_segmentation(result, garment_type) -> Segmentation:
         gtype,
         "model",
         None if probs is None else np.asarray(probs),
+        tuple(str(n) for n in (get("notes") or ())),
     )
 
 
@@ -320,7 +323,74 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
     prob[np.ix_(np.flatnonzero(~labelled_faces), present)] = 1.0 / max(len(present), 1)
     prob /= prob.sum(axis=1, keepdims=True)
     labels = np.asarray(graph_cut(prob, graph, allowed=present), dtype=np.int64)
-    return Segmentation(labels, seg.names, seg.confidence, seg.garment_type, seg.source, seg.probabilities)
+    return Segmentation(labels, seg.names, seg.confidence, seg.garment_type, seg.source, seg.probabilities, seg.notes)
+
+
+# A model piece under this share of the garment's area is most likely a stray bit of a wrong
+# segmentation (the demo shirt's cuff slivers are 0.4 and 0.65 %; its smallest true piece, a
+# sleeve half, is 7.5 %).
+SMALL_PIECE_AREA = 0.01
+
+
+def _plain_note(note: str) -> str:
+    """A model note (``segment.infer`` words) as a sentence for a pattern maker."""
+    import re
+
+    text = note.strip()
+    m = re.match(r"unsure of the garment type \((.*)\)", text)
+    if m:
+        return (
+            f"The model is unsure what kind of garment this is ({m.group(1)}). "
+            "If the likeliest type is wrong, choose the garment type and segment again."
+        )
+    m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)
+    if m:
+        return (
+            f"The model is not sure of these labels (mean confidence {m.group(1)}): this may not be a "
+            f"{m.group(2)}, or not like the garments it was trained on. Check them with View > Colour by confidence."
+        )
+    m = re.match(r"could not decimate the mesh for the network \((.*)\); ran it on all faces", text, re.S)
+    if m:
+        return (
+            f"The mesh could not be simplified for the model ({m.group(1)}), so the model ran on every face: "
+            "that is slower and the labels may be less reliable."
+        )
+    text = text[:1].upper() + text[1:]
+    return text if text.endswith((".", "!", "?")) else text + "."
+
+
+def segmentation_warnings(garment: Garment, seg: Segmentation | None) -> list[str]:
+    """What a pattern maker should check in these labels, in plain words.
+
+    The model's own notes first, then pieces of a model segmentation so small
+    they are most likely wrong (cuff slivers at the sleeve ends).  Labels
+    from the garment file are taken as they are.
+    """
+    if seg is None or garment is None:
+        return []
+    out = [_plain_note(n) for n in seg.notes]
+    if seg.source == "file" or len(seg.labels) != garment.n_faces:
+        return out
+    areas = np.asarray(garment.face_areas, dtype=np.float64)
+    total = float(areas.sum())
+    labels = np.asarray(seg.labels)
+    ok = (labels >= 0) & (labels < len(seg.names))
+    if total <= 0 or not ok.any():
+        return out
+    share = np.bincount(labels[ok], weights=areas[ok], minlength=len(seg.names)) / total
+    faces = np.bincount(labels[ok], minlength=len(seg.names))
+    for label in np.argsort(share):
+        if faces[label] == 0 or share[label] >= SMALL_PIECE_AREA:
+            continue
+        conf = ""
+        if seg.confidence is not None and len(seg.confidence) == len(labels):
+            conf = f", mean confidence {float(np.mean(seg.confidence[labels == label])):.2f}"
+        out.append(
+            f"Piece {seg.names[label]!r} is very small ({100 * share[label]:.1f} % of the garment, "
+            f"{faces[label]} faces{conf}): probably a stray bit of a wrong segmentation. "
+            "If so, paint it into the piece beside it (Brush or Fill)."
+        )
+    return out
 
 
 # --------------------------------------------------------------------- PSG
@@ -352,6 +422,64 @@ def pattern_graph(garment: Garment, seg: Segmentation, template=None):
     fallback = _need("garment_studio.flatten.segments", "segments_from_labels")
     psg = fallback.segments_from_labels(labelled(garment, seg))
     return psg, f"no template match ({reason}); segments and seams from the labels alone"
+
+
+def _same_segment(base, edited, ref) -> str | None:
+    """The name in ``edited`` of the segment with the vertices ``ref`` (panel, segment) has in ``base``, or None."""
+    panel, name = ref
+    try:
+        vertices = np.asarray(base.segment(panel, name).vertices)
+    except KeyError:
+        return None
+    if panel not in edited.panels:
+        return None
+    for seg in edited.panels[panel].segments:
+        if np.array_equal(np.asarray(seg.vertices), vertices):
+            return seg.name
+    return None
+
+
+def restore_symmetry_pairs(base, edited):
+    """``edited`` with the symmetry pairs of ``base`` whose two segments it has again.
+
+    A split drops the symmetry pairs naming the split segment (a half has no
+    mirror image in the template).  A later merge that gives back the
+    original segment (same vertices, whatever its name) should give back its
+    pairs too; the edit functions cannot know that, the replay of the whole
+    history against the template match can.
+    """
+    if base is None or edited is None or edited is base:
+        return edited
+    have = set(edited.symmetric_pairs)
+    pairs = []
+    for pair in base.symmetric_pairs:
+        if pair in have:
+            pairs.append(pair)
+            continue
+        a, b = _same_segment(base, edited, pair.a), _same_segment(base, edited, pair.b)
+        if a is not None and b is not None:
+            pairs.append(dataclasses.replace(pair, a=(pair.a[0], a), b=(pair.b[0], b)))
+    pairs += [p for p in edited.symmetric_pairs if p not in set(pairs)]
+    if tuple(pairs) == tuple(edited.symmetric_pairs):
+        return edited
+    return dataclasses.replace(edited, symmetric_pairs=tuple(pairs))
+
+
+def edited_segments(base, edited) -> set[tuple[str, str]]:
+    """(panel, segment) of every segment of ``edited`` that ``base`` does not have as it is (split, merged, re-kinded)."""
+    if base is None or edited is None or edited is base:
+        return set()
+    out = set()
+    for panel, boundary in edited.panels.items():
+        for seg in boundary.segments:
+            try:
+                old = base.segment(panel, seg.name)
+            except KeyError:
+                out.add((panel, seg.name))
+                continue
+            if old.kind != seg.kind or not np.array_equal(np.asarray(old.vertices), np.asarray(seg.vertices)):
+                out.add((panel, seg.name))
+    return out
 
 
 def psg_panel_names(psg, outlines: dict[str, PanelOutline]) -> dict[str, str]:

@@ -119,7 +119,9 @@ class Session(QtCore.QObject):
         if self.psg_base is None:
             self.psg, self.psg_notes = None, []
         else:
-            self.psg, self.psg_notes = pattern_edits.apply_edits(self.psg_base, self.psg_edits)
+            psg, self.psg_notes = pattern_edits.apply_edits(self.psg_base, self.psg_edits)
+            # A merge that gives back a split segment gives back its symmetry pairs too.
+            self.psg = core.restore_symmetry_pairs(self.psg_base, psg)
 
     def set_edits(self, psg_edits, pins) -> bool:
         """Install segment edits and pins (an undo step's state); True when the graph changed."""
@@ -180,7 +182,7 @@ class Session(QtCore.QObject):
         labels[faces] = values
         labels.setflags(write=False)
         s = self.seg
-        self.seg = core.Segmentation(labels, s.names, s.confidence, s.garment_type, s.source, s.probabilities)
+        self.seg = core.Segmentation(labels, s.names, s.confidence, s.garment_type, s.source, s.probabilities, s.notes)
         self.psg = self.psg_base = None
         self.psg_error = None
         self.frame = None  # the pattern no longer matches the labels

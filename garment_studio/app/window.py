@@ -156,7 +156,15 @@ class MainWindow(QtWidgets.QMainWindow):
         self.cancel_button.setToolTip("Cancel the running job (Esc)")
         self.cancel_button.setVisible(False)
         self.cancel_button.clicked.connect(self.cancel_jobs)
+        # Notes on the segmentation stay in the status bar after later messages replace the text.
+        self.seg_notes_button = QtWidgets.QToolButton()
+        self.seg_notes_button.setAutoRaise(True)
+        self.seg_notes_button.setStyleSheet("QToolButton { color: #8a4b00; }")
+        self.seg_notes_button.setVisible(False)
+        self.seg_notes_button.clicked.connect(self._show_seg_notes)
+        self.seg_warnings: list[str] = []
         self.statusBar().addWidget(self.status_label, 1)
+        self.statusBar().addPermanentWidget(self.seg_notes_button)
         self.statusBar().addPermanentWidget(self.progress)
         self.statusBar().addPermanentWidget(self.cancel_button)
 
@@ -610,7 +618,8 @@ class MainWindow(QtWidgets.QMainWindow):
     def _on_seg_done(self, seg: core.Segmentation) -> None:
         self.session.set_segmentation(seg)
         share = "" if seg.confidence is None else f", mean confidence {float(np.mean(seg.confidence)):.2f}"
-        self.status(f"Segmented into {len(set(seg.labels.tolist()) - {-1})} panels{share}")
+        first = f". {self.seg_warnings[0]}" if self.seg_warnings else ""
+        self.status(f"Segmented into {len(set(seg.labels.tolist()) - {-1})} panels{share}{first}")
         if seg.confidence is not None:
             # A new actor with a colour map and bar: its own event-loop turn.
             QtCore.QTimer.singleShot(0, lambda: self.view3d.set_color_mode("confidence"))
@@ -670,6 +679,24 @@ class MainWindow(QtWidgets.QMainWindow):
         else:
             text = f"Model segmentation ({seg.garment_type or 'auto'})"
         self.seg_panel.source_label.setText(text)
+        self._update_seg_warnings()
+
+    def _update_seg_warnings(self) -> None:
+        """The model's notes and suspiciously small pieces: in the dock and behind a status-bar button."""
+        s = self.session
+        self.seg_warnings = core.segmentation_warnings(s.garment, s.seg)
+        self.seg_panel.set_warnings(self.seg_warnings)
+        n = len(self.seg_warnings)
+        self.seg_notes_button.setVisible(n > 0)
+        self.seg_notes_button.setText(f"⚠ {n} note{'s' if n != 1 else ''} on the segmentation")
+        self.seg_notes_button.setToolTip("\n\n".join(self.seg_warnings))
+
+    def _show_seg_notes(self) -> None:
+        self.dock.show()
+        self.dock.raise_()
+        self.dock.widget().ensureWidgetVisible(self.seg_panel)
+        if self.seg_warnings:
+            self.status(self.seg_warnings[0])
 
     def _on_labels_changed(self, faces) -> None:
         seg = self.session.seg
@@ -689,6 +716,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._pending_frame = None
         self.outlines = {}
         self.canvas.set_geometry(g, {}, None)
+        if faces is not None:
+            self._update_seg_warnings()  # a brush stroke may have painted a stray piece away
         if seg is not None:
             self._psg_timer.start()
 
