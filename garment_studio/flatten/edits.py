@@ -108,7 +108,13 @@ def _split_one(segments: list, i: int, vertex: int, taken: set) -> None:
     names = (_unique(f"{seg.name}.1", taken), _unique(f"{seg.name}.2", taken | {f"{seg.name}.1"}))
     halves = [
         dataclasses.replace(
-            seg, name=name, vertices=np.array(part, dtype=np.int64), n_control=_half_controls(seg), partner=None
+            seg,
+            name=name,
+            vertices=np.array(part, dtype=np.int64),
+            n_control=_half_controls(seg),
+            partner=None,
+            # A straight half runs the template's way; a curve's half has another chord.
+            direction=seg.direction if seg.kind == "straight" else None,
         )
         for name, part in zip(names, (seg.vertices[: k + 1], seg.vertices[k:]), strict=True)
     ]
@@ -196,6 +202,7 @@ def _merge_one(segments: list, first: int, second: int, taken: set) -> int:
         n_control=0 if both_straight else max(4, n_of(s) + n_of(t) - 4),
         open_edge=bool(s.open_edge and t.open_edge),
         partner=None,
+        direction=None,  # the template has no chord for the two together
         ease=float(
             (s.ease * (len(s.vertices) - 1) + t.ease * (len(t.vertices) - 1)) / (len(s.vertices) + len(t.vertices) - 2)
         ),

@@ -223,6 +223,7 @@ class SegmentData:
     cp_offset: int = -1  # first interior control point unknown (curves)
     length: float = 0.0  # 3D length, mm
     lengths: np.ndarray | None = None  # (k,) per-vertex boundary share (mm)
+    direction: np.ndarray | None = None  # (2,) template chord in its pattern frame, grain +y
 
 
 @dataclass(eq=False)
@@ -324,6 +325,15 @@ def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray):
     D[~ok] = 0.0
     up_local = np.column_stack([x @ up, y @ up])
     return D, area, up_local, ok
+
+
+def _unit2(direction) -> np.ndarray | None:
+    """A finite 2D direction as a unit (2,) array, else None."""
+    if direction is None:
+        return None
+    d = np.asarray(direction, dtype=np.float64).reshape(-1)
+    norm = float(np.linalg.norm(d)) if d.shape == (2,) else 0.0
+    return d / norm if norm > 0 and np.isfinite(norm) else None
 
 
 def _lscm_init(V3: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> np.ndarray:
@@ -452,6 +462,7 @@ def prepare(garment, match=None) -> System:
                     ease=float(s.ease) if np.isfinite(s.ease) and s.ease > 0 else 1.0,
                     length=float(d.sum()),
                     lengths=lengths,
+                    direction=_unit2(getattr(s, "direction", None)),
                 )
             )
         problems.extend(pdata_problems)
@@ -1287,8 +1298,46 @@ def _sym_targets(groups: list, Z: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- solve
+def _template_turn(p: PanelData, Z: np.ndarray) -> float | None:
+    """The turn (radians, counter-clockwise) that points the panel's segments the template's way.
+
+    Every segment matched to a template segment with a direction votes with the
+    angle from its chord (first corner to last) to the template's chord, weighted
+    by its length; the turn is the weighted median on the circle (the angle with
+    the least length-weighted absolute disagreement).  The median, not the mean:
+    a template is another design of the garment type, whose slanted side seams or
+    collar points differ from this one's while its hems and centre lines agree
+    (corpus, built-in templates chosen automatically: pieces more than 5 degrees
+    off their true grain 28/235 with the median, 44/235 with the mean).  None when
+    less than half the outline has template directions.
+    """
+    angles, weights, total = [], [], 0.0
+    for s in p.segments:
+        total += s.length
+        if s.direction is None:
+            continue
+        c = Z[p.offset + s.verts[-1]] - Z[p.offset + s.verts[0]]
+        length = float(np.hypot(*c))
+        if not length > 0:
+            continue
+        d = s.direction
+        angles.append(np.arctan2(c[0] * d[1] - c[1] * d[0], c[0] * d[0] + c[1] * d[1]))
+        weights.append(s.length)
+    if not angles or sum(weights) < 0.5 * total:
+        return None
+    th, w = np.asarray(angles), np.asarray(weights)
+    gap = np.abs(np.angle(np.exp(1j * (th[:, None] - th[None, :]))))  # (candidate, vote)
+    return float(th[int(np.argmin(gap @ w))])
+
+
 def _orient(system: System, Z: np.ndarray) -> np.ndarray:
-    """Rotate every panel so its grain (the garment's up axis) points along +v."""
+    """Rotate every panel so its grain points along +v.
+
+    The grain is the template's (its panel's +y, found from the segments'
+    directions, see :func:`_template_turn`) where the match carries directions,
+    pointing up rather than down; else the panel's 3D grain, by default the
+    garment's up axis.
+    """
     Z = Z.copy()
     J = _jacobians(system, Z)
     g2 = np.einsum("mcd,md->mc", J, system.rest_up)  # up axis in pattern space per face
@@ -1296,9 +1345,15 @@ def _orient(system: System, Z: np.ndarray) -> np.ndarray:
         sel = system.face_panel == i
         w = system.area3[sel]
         v = (g2[sel] * w[:, None]).sum(axis=0)
-        if np.linalg.norm(v) < 1e-9 * max(w.sum(), 1e-300):
-            continue
-        ang = np.arctan2(v[0], v[1])  # rotate v onto +y
+        has_up = np.linalg.norm(v) >= 1e-9 * max(w.sum(), 1e-300)
+        up_turn = float(np.arctan2(v[0], v[1])) if has_up else 0.0  # rotates v onto +y
+        ang = _template_turn(p, Z)
+        if ang is None:
+            if not has_up:
+                continue
+            ang = up_turn
+        elif has_up and abs(np.angle(np.exp(1j * (ang - up_turn)))) > np.pi / 2:
+            ang += np.pi  # the template gives the grain's line; the up axis which way is up
         co, si = np.cos(ang), np.sin(ang)
         Rm = np.array([[co, -si], [si, co]])
         block = slice(p.offset, p.offset + p.n)

@@ -45,6 +45,25 @@ def curve_control_points(edge: SpecEdge) -> int:
     return 4 + max(0, math.ceil(turn / (math.pi / 2)) - 1)
 
 
+def edge_directions(edges: tuple[SpecEdge, ...]) -> list[tuple[float, float] | None]:
+    """Every edge's unit chord (start to end) in the panel's frame, outline counter-clockwise.
+
+    GarmentCode draws back panels as seen from the front, so their outlines run
+    clockwise; a flattened piece's outline runs counter-clockwise (surface to the
+    left), so those are mirrored across the vertical (x -> -x), which keeps the
+    grain (+y) where it is.  None for an edge whose ends meet (a closed curve).
+    """
+    pts = np.concatenate([e.points(17)[:-1] for e in edges])
+    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    flip = np.array([-1.0, 1.0]) if area2 < 0 else np.ones(2)
+    out = []
+    for e in edges:
+        chord = (np.asarray(e.end, dtype=float) - np.asarray(e.start, dtype=float)) * flip
+        norm = float(np.linalg.norm(chord))
+        out.append(None if norm <= 1e-9 * max(e.length, 1e-300) or norm == 0 else (chord[0] / norm, chord[1] / norm))
+    return out
+
+
 def garment_type_of(labels) -> str:
     """The garment type a set of canonical labels describes."""
     labels = set(labels)
@@ -176,8 +195,9 @@ def template_from_spec(
                 open=(pname, e.index) not in stitched,
                 length=e.length,
                 role=e.label,
+                direction=None if d is None else (round(float(d[0]), 4), round(float(d[1]), 4)),
             )
-            for e in edges
+            for e, d in zip(edges, edge_directions(edges), strict=True)
         )
         panels.append(
             TemplatePanel(

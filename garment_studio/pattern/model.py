@@ -38,6 +38,11 @@ class BoundarySegment:
         for two panels whose surfaces lie on opposite sides of the seam).
     ease : float
         Length of this side over the partner's side (1.0 for a plain seam).
+    direction : tuple of (float, float), optional
+        The matched template segment's unit chord (first corner to last) in the
+        template panel's pattern frame, grain along +y; flattening turns the
+        piece so its segments point this way.  None when no template segment
+        matched (or the template has no directions).
     """
 
     panel: str
@@ -49,6 +54,7 @@ class BoundarySegment:
     partner: tuple[str, str] | None = None
     reversed_partner: bool = True
     ease: float = 1.0
+    direction: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -495,6 +495,18 @@ def _template_runs(tpanel, present_labels: set[str], partner_of, label_of_tp, da
     return out
 
 
+def _upright(direction, grain) -> tuple[float, float] | None:
+    """A template segment's direction in the frame where its panel's grain is +y."""
+    if direction is None:
+        return None
+    g = np.asarray(grain, dtype=float)
+    g = g / np.linalg.norm(g)
+    d = np.asarray(direction, dtype=float)
+    d = d / max(float(np.linalg.norm(d)), 1e-300)
+    # Rotate g onto +y: (x, y) -> (x g_y - y g_x, x g_x + y g_y).
+    return (float(d[0] * g[1] - d[1] * g[0]), float(d[0] * g[0] + d[1] * g[1]))
+
+
 def _seg_length(s: TemplateSegment) -> float | None:
     return s.length
 
@@ -925,6 +937,9 @@ def extract_psg(
                     partner=partner,
                     reversed_partner=rev,
                     ease=seam_ease,
+                    direction=_upright(rec["tseg"].direction, tpanel.grain)
+                    if rec["tseg"] is not None and tpanel is not None
+                    else None,
                 )
             )
         holes = []

@@ -1,16 +1,17 @@
 """Garment templates: an exemplar's patch stitching graph (PSG), as small readable JSON.
 
-Format (``"format": "garment-studio-template"``, ``"version": 1``)::
+Format (``"format": "garment-studio-template"``, ``"version": 2``)::
 
     {
-      "format": "garment-studio-template", "version": 1,
+      "format": "garment-studio-template", "version": 2,
       "name": "tshirt", "garment_type": "top", "description": "...", "source": "spec_0071",
       "panels": [
         {"id": "torso_front_left", "name": "torso front left", "label": "torso_front_left",
          "grain": [0, 1], "symmetry_axis": false, "cut_on_fold": false, "optional": false,
          "boundary": [
-           {"name": "e0", "kind": "straight", "open": true, "length": 40.6},
-           {"name": "e1", "kind": "curve", "n_control": 4, "length": 21.2, "role": "left_armhole"},
+           {"name": "e0", "kind": "straight", "open": true, "length": 40.6, "direction": [-1.0, 0.0]},
+           {"name": "e1", "kind": "curve", "n_control": 4, "length": 21.2, "direction": [0.3, 0.954],
+            "role": "left_armhole"},
            ...]}],
       "seams": [{"a": "torso_front_left.e1", "b": "sleeve_left_front.e3", "reversed": true, "ease": 1.0}],
       "darts": [{"panel": "torso_front_left", "edges": ["e4", "e5"]}],
@@ -24,6 +25,13 @@ Format (``"format": "garment-studio-template"``, ``"version": 1``)::
   ``kind`` is ``straight`` or ``curve`` (``n_control``: control points of its
   cubic B-spline); ``open`` marks a hem, neckline, cuff or other unsewn edge;
   ``length`` is the exemplar's length in cm (used to place corners, optional);
+  ``direction`` (optional, version 2) is the unit chord from the segment's first
+  corner to its last in the panel's pattern frame, the frame ``grain`` is given
+  in, with the outline running counter-clockwise as a flattened piece's does (an
+  exemplar whose outline runs clockwise, a GarmentCode back panel drawn as seen
+  from the front, is mirrored across its vertical): flattening turns each piece
+  so its segments point the way the template's do, which puts a sleeve's or a
+  collar's grain where the exemplar has it instead of along the garment's up axis;
   ``role`` is a free note (GarmentCode's edge label).  Dart edges are boundary
   segments too (the 2D pattern has the wedge); in the welded 3D mesh they are
   closed, which ``darts`` records.
@@ -41,11 +49,13 @@ Loading validates everything and raises :class:`TemplateError` naming the bad fi
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 FORMAT = "garment-studio-template"
-VERSION = 1
+# Version 2 added the segments' ``direction``; version 1 files still load (without it).
+VERSION = 2
 GARMENT_TYPES = ("top", "dress", "skirt", "pants", "jumpsuit", "other")
 KINDS = ("straight", "curve")
 
@@ -64,6 +74,7 @@ class TemplateSegment:
     open: bool = False
     length: float | None = None
     role: str | None = None
+    direction: tuple[float, float] | None = None  # unit chord in the panel's frame (see module doc)
 
 
 @dataclass(frozen=True)
@@ -161,6 +172,8 @@ class Template:
             d["open"] = s.open
             if s.length is not None:
                 d["length"] = round(float(s.length), 2)
+            if s.direction is not None:
+                d["direction"] = [round(float(x), 4) for x in s.direction]
             if s.role:
                 d["role"] = s.role
             return d
@@ -321,6 +334,16 @@ def template_from_dict(data, source: str | None = None) -> Template:
             length = _opt(s, "length", sw, (int, float), "a length in cm", None)
             if length is not None and length < 0:
                 raise TemplateError(f"{sw}.length: must not be negative, got {length}")
+            direction = _opt(s, "direction", sw, list, "a 2D unit direction [x, y]", None)
+            if direction is not None:
+                if len(direction) != 2 or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in direction
+                ):
+                    raise TemplateError(f"{sw}.direction: must be a 2D direction [x, y], got {json.dumps(direction)}")
+                norm = math.hypot(*direction)
+                if not 0.99 < norm < 1.01:
+                    raise TemplateError(f"{sw}.direction: must be a unit vector, got {json.dumps(direction)}")
+                direction = (float(direction[0]), float(direction[1]))  # rounded in the file: near unit
             segs.append(
                 TemplateSegment(
                     name=sname,
@@ -329,6 +352,7 @@ def template_from_dict(data, source: str | None = None) -> Template:
                     open=bool(_opt(s, "open", sw, bool, "true or false", False)),
                     length=None if length is None else float(length),
                     role=_opt(s, "role", sw, str, "a string", None),
+                    direction=direction,
                 )
             )
         panels[pid] = TemplatePanel(

@@ -24,3 +24,70 @@ def test_truth_deviation_reports_the_grain_angle(deg, mirror, expected):
     dev = metrics.truth_deviation(ours, truth)
     assert dev["rms_mm"] < 1e-9
     assert dev["grain_deg"] == pytest.approx(expected, abs=1e-6)
+
+
+# ------------------------------------------------- grain from the template's segment directions
+def _panel_with_template_directions(turn_deg, wrong=None):
+    """The 40 x 60 cm flat panel (up axis +Y) whose segments carry template directions: the
+    chords as they lie in 3D turned by ``turn_deg``, so the template's grain is ``turn_deg``
+    away from the up axis.  ``wrong``: (segment index, extra degrees) for one bad direction."""
+    import dataclasses
+
+    from garment_studio.flatten.segments import segments_from_labels
+    from garment_studio.mesh.procedural import flat_panel
+
+    g = flat_panel()
+    match = segments_from_labels(g)
+    ((name, pb),) = match.panels.items()
+    segs = []
+    for i, s in enumerate(pb.segments):
+        chord = (g.vertices[s.vertices[-1]] - g.vertices[s.vertices[0]])[:2]
+        extra = wrong[1] if wrong is not None and wrong[0] == i else 0.0
+        d = _rotate(chord[None] / np.linalg.norm(chord), turn_deg + extra)[0]
+        segs.append(dataclasses.replace(s, direction=(float(d[0]), float(d[1]))))
+    panels = {name: dataclasses.replace(pb, segments=tuple(segs))}
+    return g, dataclasses.replace(match, panels=panels)
+
+
+def _turn_from_3d_deg(g, system, step):
+    """The rotation (degrees) from the panel's 3D XY layout to its flattened layout."""
+    p = system.panels[0]
+    xy = g.vertices_mm[p.vmap][:, :2]
+    R, _t = metrics._kabsch(step.uv[p.offset : p.offset + p.n], xy, reflect=False)
+    return float(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
+
+
+@pytest.mark.parametrize(("turn", "expected"), [(0.0, 0.0), (35.0, 35.0), (-60.0, -60.0), (150.0, -30.0)])
+def test_pieces_turn_so_their_segments_point_the_templates_way(turn, expected):
+    from garment_studio.flatten.solver import prepare, run
+
+    g, match = _panel_with_template_directions(turn)
+    system = prepare(g, match)
+    step = run(system)
+    # The template's grain line; of its two ways, the one nearer the garment's up axis
+    # (150 degrees would put the piece upside down, so it comes out at -30).
+    assert _turn_from_3d_deg(g, system, step) == pytest.approx(expected, abs=0.5)
+
+
+def test_one_disagreeing_template_segment_does_not_turn_the_piece():
+    from garment_studio.flatten.solver import prepare, run
+
+    # The 40 cm bottom edge's template direction is 25 degrees off the other three's (a
+    # template of another design, whose hem slants): the longer majority decides.
+    g, match = _panel_with_template_directions(35.0, wrong=(0, 25.0))
+    system = prepare(g, match)
+    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(35.0, abs=0.5)
+
+
+def test_without_template_directions_the_warp_follows_the_up_axis():
+    import dataclasses
+
+    from garment_studio.flatten.solver import prepare, run
+
+    g, match = _panel_with_template_directions(35.0)
+    # Directions on less than half the outline (one 40 cm side of 200 cm): the up axis decides.
+    ((name, pb),) = match.panels.items()
+    segs = tuple(s if i == 0 else dataclasses.replace(s, direction=None) for i, s in enumerate(pb.segments))
+    match = dataclasses.replace(match, panels={name: dataclasses.replace(pb, segments=segs)})
+    system = prepare(g, match)
+    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(0.0, abs=0.5)

@@ -81,6 +81,9 @@ def _minimal():
         (lambda d: d["seams"][0].update(ease=0), "seams[0].ease"),
         (lambda d: d.update(darts=[{"panel": "a", "edges": ["e0"]}]), "darts[0].edges"),
         (lambda d: d["panels"][0].update(grain=[0, 0]), "panels[0] (a).grain"),
+        (lambda d: d["panels"][0]["boundary"][0].update(direction=[1, 0, 0]), "panels[0] (a).boundary[0].direction"),
+        (lambda d: d["panels"][0]["boundary"][0].update(direction=[3, 4]), "panels[0] (a).boundary[0].direction"),
+        (lambda d: d["panels"][0]["boundary"][0].update(direction="up"), "panels[0] (a).boundary[0].direction"),
         (lambda d: d.pop("panels"), "template.panels"),
     ],
 )
@@ -93,6 +96,53 @@ def test_broken_template_names_the_field(edit, field):
     message = str(info.value)
     assert message.startswith(field), message
     assert "\n" not in message
+
+
+def test_version_1_templates_load_without_directions():
+    data = _minimal()
+    t = template_from_dict(data)
+    assert all(s.direction is None for p in t.panels for s in p.segments)
+    data["version"] = 2
+    data["panels"][0]["boundary"][0]["direction"] = [0.6, -0.8]
+    t = template_from_dict(data)
+    assert t.panel("a").segment("e0").direction == (0.6, -0.8)
+    assert t.to_dict()["version"] == 2
+    assert t.to_dict()["panels"][0]["boundary"][0]["direction"] == [0.6, -0.8]
+
+
+def _square_spec(clockwise: bool):
+    verts = [[0, 0], [30, 0], [30, 50], [0, 50]]
+    order = [0, 3, 2, 1] if clockwise else [0, 1, 2, 3]
+    edges = [{"endpoints": [order[i], order[(i + 1) % 4]]} for i in range(4)]
+    return {"pattern": {"panels": {"skirt_front": {"vertices": verts, "edges": edges}}, "stitches": []}}
+
+
+@pytest.mark.parametrize("clockwise", [False, True])
+def test_segment_directions_from_the_specification_run_counter_clockwise(clockwise):
+    from garment_studio.pattern.spec import parse_spec
+
+    t = template_from_spec(parse_spec(_square_spec(clockwise)))
+    dirs = [s.direction for s in t.panels[0].segments]
+    # A clockwise outline (a GarmentCode back panel drawn from the front) is mirrored
+    # across its vertical, so it runs counter-clockwise like a flattened piece; +y stays.
+    expected = [(0, 1), (-1, 0), (0, -1), (1, 0)] if clockwise else [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    assert dirs == [pytest.approx(e) for e in expected]
+
+
+def test_matched_segments_carry_the_templates_direction(demo_garment, shirt_template):
+    from garment_studio.pattern.psg import extract_psg
+
+    match = extract_psg(demo_garment, template=shirt_template)
+    n = 0
+    for pb in match.panels.values():
+        tp = shirt_template.panel_by_label()[pb.panel]
+        for s in pb.segments:
+            if s.name in {x.name for x in tp.segments}:
+                assert s.direction == pytest.approx(tp.segment(s.name).direction, abs=1e-3)
+                n += 1
+            else:
+                assert s.direction is None
+    assert n > 0
 
 
 def test_broken_file_gives_one_line(tmp_path):
