@@ -21,7 +21,8 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
     Control points of curves come from the solve's spline unknowns when the
     curve constraint was on, else from a least-squares fit of the result.
     """
-    fits = system.cache.get("fits", {})
+    # The lines and splines the last solve held (a solve with pinned corners holds more).
+    fits = system.cache.get("solved_fits", system.cache.get("fits", {}))
     use_unknowns = toggles is None or toggles.curve
     control = np.concatenate([step.uv, step.control]) if len(step.control) else step.uv
     pieces = []

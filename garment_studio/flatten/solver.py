@@ -683,6 +683,37 @@ def _fit_segments(system: System, X: np.ndarray) -> dict:
     return fits
 
 
+def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.ndarray, pin_targets: np.ndarray):
+    """``fits`` with every straight segment between two pinned corners held on the line between the pins.
+
+    A user who drags a corner has fixed the piece's corners (see
+    :func:`garment_studio.flatten.edits.pins_after_drag`): a straight segment
+    between two of them is then a straight line between two fixed points, even
+    where stage 1 left it free because the drape bends it (see STRAIGHT_LIMIT);
+    left free it bent further as the drag pulled the piece (5.9 mm where it had
+    bent 1.0).  The line's normal comes from the pin targets, not from stage 1,
+    so a line the drag turns stays straight too.  Returns the new fits (the
+    cached ones are not changed) and a hashable record of the lines held.
+    """
+    target = {int(k): pin_targets[i] for i, k in enumerate(pin_ids)}
+    out = dict(fits)
+    held = []
+    for p in system.panels:
+        for s in p.segments:
+            a, b = p.offset + int(s.verts[0]), p.offset + int(s.verts[-1])
+            if s.kind != "straight" or a not in target or b not in target or len(s.verts) < 3:
+                continue
+            chord = target[b] - target[a]
+            L2 = float(chord @ chord)
+            if not L2 > 0:
+                continue
+            t = np.clip((Z[p.offset + s.verts] - target[a]) @ chord / L2, 0.0, 1.0)
+            normal = np.array([-chord[1], chord[0]]) / np.sqrt(L2)
+            out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}
+            held.append((p.name, s.name, normal.tobytes(), t.tobytes()))
+    return out, tuple(held)
+
+
 # -------------------------------------------------------------- assembly
 def _arap_matrix(system: System) -> sp.csr_matrix:
     W = sp.diags(np.repeat(system.face_weight, 2))
@@ -1634,6 +1665,13 @@ def solve(
         system.cache["fit_layout"] = Z.copy()
         system.cache["fits_id"] = system.cache.get("fits_id", 0) + 1
     fits_key = system.cache["fits_id"]
+    if len(pin_ids):
+        fits, pinned_lines = _hold_pinned_lines(system, fits, Z, pin_ids, pin_targets)
+        if pinned_lines:
+            fits_key = (fits_key, pinned_lines)
+    # What this solve holds (a pinned solve holds more lines than the stage-1 fits say).
+    system.cache["solved_fits"] = fits
+    system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]
     fac2 = (
         _factor(system, weights, toggles, fits, 2, fits_key, pin_ids)
         if any_constraint

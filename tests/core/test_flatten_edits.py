@@ -65,6 +65,48 @@ def test_a_dragged_corner_lands_on_its_target_and_nothing_folds(skirt, skirt_psg
     assert any("pinned corners" in n for n in system.cache["seam_problems"])
 
 
+@pytest.mark.parametrize("warm", [True, False], ids=["warm", "cold"])
+def test_straight_lines_between_pinned_corners_are_held_even_where_stage_1_freed_them(skirt, skirt_psg, warm):
+    from garment_studio.flatten.result import to_pattern
+
+    system = prepare(skirt, skirt_psg)
+    base = run(system)
+    fits = system.cache["fits"]
+    freed = {
+        (p.name, s.name)
+        for p in system.panels
+        for s in p.segments
+        if s.kind == "straight" and "skip" in fits[(p.name, s.name)]
+    }
+    # The panel with the most freed straight lines (the drape bends them by more than 2.5 %).
+    i = max(range(len(system.panels)), key=lambda k: sum(key[0] == system.panels[k].name for key in freed))
+    p = system.panels[i]
+    assert any(key[0] == p.name for key in freed)
+    pins, _key, _target = _drag(system, base, i, 15.0)
+    unknowns, _ = edits.pin_unknowns(system, pins)
+    step = run(system, start=base if warm else None, pins=unknowns)
+    X = step.uv[p.offset : p.offset + p.n]
+    lines = [s for s in p.segments if s.kind == "straight"]
+    assert all(p.offset + s.verts[0] in unknowns and p.offset + s.verts[-1] in unknowns for s in lines)
+    # Measured: 0.00 mm on every line; left free, the two freed lines bent 29 mm after the drag (26 before).
+    assert max(metrics.straightness(X[s.verts]) for s in lines) < 0.5
+    piece = next(pc for pc in to_pattern(system, step).pieces if pc.name == p.name)
+    assert all(sg.constrained for sg in piece.segments if sg.kind == "straight")
+    assert _flips(system, step) == [0] * len(system.panels)
+    assert not any(
+        f"segment {s.name!r} is meant to be straight" in q
+        for q in system.cache["fit_problems"]
+        for s in lines
+        if f"panel {p.name!r}" in q
+    )
+    # The pins held them for that solve only: without pins the drape's bend is free again.
+    again = run(system, start=step)
+    piece = next(pc for pc in to_pattern(system, again).pieces if pc.name == p.name)
+    assert {sg.name for sg in piece.segments if sg.kind == "straight" and not sg.constrained} == {
+        name for q, name in freed if q == p.name
+    }
+
+
 def test_without_pins_the_corner_stays(skirt, skirt_psg):
     system = prepare(skirt, skirt_psg)
     base = run(system)
