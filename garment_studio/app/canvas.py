@@ -58,6 +58,26 @@ def grain_direction_2d(vertices3d: np.ndarray, faces: np.ndarray, uv: np.ndarray
     return v / n if n > 0 else np.array([0.0, 1.0])
 
 
+def _pack(names, slots: dict, gap: float, row_width: float, first_small=None):
+    """Shelf packing of the slots in rows no wider than ``row_width``: (slot corners, width, height).
+
+    ``slot corners`` maps each panel to the (x, y) of its slot's top-left
+    corner (scene y down).  The small pieces, from ``first_small`` on, start
+    a row of their own.  Plain floats: it runs for every candidate row width
+    on every animation frame.
+    """
+    corners, x, y, row_h, width = {}, 0.0, 0.0, 0.0, 0.0
+    for name in names:
+        w, h = slots[name]
+        if x > 0 and (x + w > row_width + 1e-9 or name == first_small):
+            x, y, row_h = 0.0, y + row_h + gap, 0.0
+        corners[name] = (x, y)
+        x += w + gap
+        width = max(width, x - gap)
+        row_h = max(row_h, h)
+    return corners, width, y + row_h
+
+
 class PatternCanvas(QtWidgets.QGraphicsView):
     """QGraphicsView of the pattern; wheel zooms, drag pans, ``fit()`` frames all panels.
 
@@ -162,6 +182,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self._slots: dict[str, tuple[float, float]] = {}  # panel -> (slot width, slot height), never shrinks
         self._label_below: dict[str, bool] = {}  # panel -> its name label is drawn under it (a small piece)
         self._layout_rect: QtCore.QRectF | None = None  # scene rect of the slots of the last layout
+        self._row_width: float | None = None  # the last layout's row width (mm), kept while it fits well
+        self._label_sizes: dict[str, tuple[float, float]] = {}  # name -> label (width, height) px
         self._message = None
         self._psg_name: dict[str, str] = {}
         self._auto_fit = True
@@ -205,6 +227,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self._items = {}
         self._slots = {}
         self._layout_rect = None
+        self._row_width = None
         self.placed = {}
         self.offsets = {}
         self._held_offsets = {}
@@ -216,10 +239,10 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         ``names`` is the full label name table, so colours match the 3D view's.
         ``keep_layout``: the same panels with new segments (a 2D edit): they stay where they are drawn.
         """
-        layout = (self._slots, self._held_offsets, self._auto_fit)
+        layout = (self._slots, self._held_offsets, self._auto_fit, self._row_width)
         self.clear_pattern()
         if keep_layout:
-            self._slots, self._held_offsets, self._auto_fit = layout
+            self._slots, self._held_offsets, self._auto_fit, self._row_width = layout
         self.names = tuple(names) if names is not None else tuple(outlines)
         self.garment, self.outlines, self.psg = garment, outlines, psg
         from garment_studio.app.core_bridge import psg_panel_names
@@ -277,8 +300,11 @@ class PatternCanvas(QtWidgets.QGraphicsView):
     # ---------------------------------------------------------- layout
     def _label_px(self, name: str) -> tuple[float, float]:
         """Width and height in view pixels of a panel's name label (it ignores the zoom)."""
-        metrics = QtGui.QFontMetricsF(_label_font())
-        return metrics.horizontalAdvance(name), metrics.height()
+        size = self._label_sizes.get(name)
+        if size is None:
+            metrics = QtGui.QFontMetricsF(_label_font())
+            size = self._label_sizes[name] = (metrics.horizontalAdvance(name), metrics.height())
+        return size
 
     def _layout(self, frame, names) -> dict[str, np.ndarray]:
         """Offsets packing the panels in shelves (rows), each in a slot that only grows.
@@ -286,8 +312,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         Slots never shrink, so pieces do not jump while a solve animates.
         Names sort left/right and front/back pairs next to each other; small
         pieces (often stray bits of a wrong segmentation, e.g. cuff slivers)
-        come last.  A row closes when it would get wider than the view's
-        aspect allows for the total slot area.
+        come last.  The row width is the one (rows of 1, 2, ... pieces) that
+        gives the closest fit in the view.
 
         Name labels and corner dots keep their size in pixels whatever the
         zoom, so a slot is also at least as wide as its label at the zoom the
@@ -308,11 +334,13 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         largest = max(self._slots[n][0] * self._slots[n][1] for n in names)
         small = {n for n in names if self._slots[n][0] * self._slots[n][1] < SMALL_PIECE_SHARE * largest}
         names = sorted(names, key=lambda n: n in small)  # stable: the name order within each group
+        first_small = next((n for n in names if n in small), None)
         view = self.viewport().size()
         # Less a scroll bar's width each way: the bars may come with the new scene rect.
         bar = self.style().pixelMetric(QtWidgets.QStyle.PM_ScrollBarExtent)
         vw, vh = max(view.width() - bar, 1), max(view.height() - bar, 1)
         label_px = {n: self._label_px(n) for n in names}
+        extent = {n: tuple(float(d) for d in sizes[n][1] - sizes[n][0]) for n in names}
         px_per_mm = None  # unknown before the first round: no room for labels yet
         for _ in range(LAYOUT_ROUNDS):
             slots, below = {}, {}
@@ -322,36 +350,42 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                     lw, lh = (label_px[n][0] + LABEL_PAD_PX) / px_per_mm, (label_px[n][1] + LABEL_PAD_PX) / px_per_mm
                     dot = 2 * DOT_PX / px_per_mm
                     # The label fits inside the piece (as drawn now) only when the piece is clearly bigger than it.
-                    pw, ph = sizes[n][1] - sizes[n][0]
+                    pw, ph = extent[n]
                     below[n] = pw < lw or ph < 3 * lh
                     w, h = max(w, lw, dot), max(h, dot) + (lh if below[n] else 0.0)
                 slots[n] = (w, h)
             gap = 0.06 * max(max(slots[n]) for n in names)
             if px_per_mm is not None:
                 gap = max(gap, LABEL_PAD_PX / px_per_mm)
-            area = sum((slots[n][0] + gap) * (slots[n][1] + gap) for n in names)
-            row_width = max(np.sqrt(area * vw / vh), max(slots[n][0] for n in names) + gap)
-            offsets, x, y, row_h, width = {}, 0.0, 0.0, 0.0, 0.0
-            for name in names:
-                w, h = slots[name]
-                if x > 0 and x + w > row_width:
-                    x, y, row_h = 0.0, y + row_h + gap, 0.0
-                lo, hi = sizes[name]
-                piece_h = hi[1] - lo[1]
-                # The piece sits at the top of its slot when its label goes under it.
-                top = y + (piece_h / 2 if below.get(name) else h / 2)
-                offsets[name] = (lo + hi) / 2 - np.array([x + w / 2, -top])
-                x += w + gap
-                width = max(width, x - gap)
-                row_h = max(row_h, h)
-            height = y + row_h
+            # The row width that gives the closest fit in this view, among rows of 1, 2, ... pieces;
+            # the last one stays while it is within 5 % of the best, so pieces do not reflow every frame.
+            candidates = {max(slots[n][0] for n in names)}
+            x = 0.0
+            for n in names:
+                x += slots[n][0] + (gap if x else 0.0)
+                candidates.add(x)
+            if self._row_width is not None:
+                candidates.add(self._row_width)
+            packed = {r: _pack(names, slots, gap, r, first_small) for r in candidates}
+            scale = {r: min(vw / (p[1] + 40.0), vh / (p[2] + 40.0)) for r, p in packed.items()}
+            row_width = max(scale, key=scale.get)
+            if self._row_width in scale and scale[self._row_width] >= 0.95 * scale[row_width]:
+                row_width = self._row_width
+            corners, width, height = packed[row_width]
             # What fit() will give: the layout with its 20 mm margins in the viewport.
             fitted = min(vw / (width + 40.0), vh / (height + 40.0))
             if px_per_mm is not None and fitted >= px_per_mm:
                 break  # the labels were sized for this zoom or a closer one: they fit
             # Only ever zoom out, so the rounds settle (the rows reflow as slots grow).
             px_per_mm = fitted if px_per_mm is None else min(fitted, px_per_mm)
+        self._row_width = row_width
         self._label_below = below
+        offsets = {}
+        for name, (x, y) in corners.items():
+            lo, hi = sizes[name]
+            # Centred in its slot; at the top of it when its label goes under it.
+            top = y + ((hi[1] - lo[1]) / 2 if below.get(name) else slots[name][1] / 2)
+            offsets[name] = (lo + hi) / 2 - np.array([x + slots[name][0] / 2, -top])
         # The slots, labels under small pieces included (their size in the scene's bounding rect is in pixels).
         self._layout_rect = QtCore.QRectF(0.0, 0.0, width, height)
         return offsets

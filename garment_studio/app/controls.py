@@ -8,6 +8,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from garment_studio.app import core_bridge as core
 
 SLIDER_STEPS_PER_UNIT = 10  # slider resolution 0.1
+SEAM_COLUMNS = ("side A", "side B", "A mm", "B mm", "ease", "A - ease·B mm", "seam")
+SEAM_OFF_MM = 1.0  # a seam whose sides differ by more than this (after the ease) is flagged in the report
 
 
 def _unavailable(label: QtWidgets.QLabel, reason: str | None) -> None:
@@ -312,8 +314,12 @@ class MetricsPanel(QtWidgets.QGroupBox):
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
         self.table.verticalHeader().setVisible(False)
         self.table.setMinimumHeight(150)
-        self.seams = QtWidgets.QTableWidget(0, 6)
-        self.seams.setHorizontalHeaderLabels(["side A", "side B", "A mm", "B mm", "ease", "A - ease·B mm"])
+        self.seams = QtWidgets.QTableWidget(0, len(SEAM_COLUMNS))
+        self.seams.setHorizontalHeaderLabels(list(SEAM_COLUMNS))
+        self.seams.setToolTip(
+            f"Every sewn pair, the worst first; rows off by more than {SEAM_OFF_MM:g} mm are red, "
+            "rows of segments you edited (split, merged, kind, moved corners) are marked ✎"
+        )
         self.seams.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
         self.seams.verticalHeader().setVisible(False)
         self.tabs = QtWidgets.QTabWidget()
@@ -348,21 +354,65 @@ class MetricsPanel(QtWidgets.QGroupBox):
     def set_capability(self, reason: str | None) -> None:
         _unavailable(self.note, reason)
 
-    def set_seams(self, seams: list[dict]) -> None:
-        """The seam report: every sewn pair with both lengths, the ease and the mismatch."""
-        self.seams.setRowCount(len(seams))
-        for i, sm in enumerate(seams):
+    def set_seams(self, seams: list[dict], edited=(), moved=()) -> None:
+        """The seam report: every sewn pair with both lengths, the ease and the mismatch, the worst first.
+
+        ``edited``: (panel, segment) of segments a 2D edit made; ``moved``:
+        panels with dragged corners.  Their rows say so, and rows off by
+        more than :data:`SEAM_OFF_MM` are red, so the effect of an edit on
+        the seams is seen at once.  The tab title counts the rows off.
+        """
+        edited, moved = {tuple(e) for e in edited}, set(moved)
+        nan = float("nan")
+
+        def off(sm):
+            value = abs(sm.get("mismatch_mm", nan))
+            return value if value == value else -1.0
+
+        rows = sorted(seams, key=off, reverse=True)
+        self.seams.setRowCount(len(rows))
+        bad = 0
+        red, yellow = QtGui.QColor(255, 215, 210), QtGui.QColor(255, 245, 200)
+        for i, sm in enumerate(rows):
+            a, b = tuple(sm.get("a", ())), tuple(sm.get("b", ()))
+            status = ["dart" if sm.get("dart") else ("left free" if sm.get("free") else "held")]
+            ratio = sm.get("achieved_ratio")
+            if sm.get("free") and ratio is not None and np.isfinite(ratio):
+                status[0] += f" (ratio {ratio:.3f})"
+            changed = [side for side in (a, b) if side in edited]
+            if changed:
+                status.append("edited: " + ", ".join(" / ".join(c) for c in changed))
+            corners = sorted({side[0] for side in (a, b) if side and side[0] in moved})
+            if corners:
+                status.append("corner moved on " + ", ".join(corners))
+            is_off = off(sm) > SEAM_OFF_MM
+            bad += is_off
+            mark = lambda side: ("✎ " if side in edited else "") + " / ".join(side)  # noqa: E731
             values = [
-                " / ".join(sm.get("a", ())),
-                " / ".join(sm.get("b", ())),
-                f"{sm.get('length_a_mm', float('nan')):.1f}",
-                f"{sm.get('length_b_mm', float('nan')):.1f}",
+                mark(a),
+                mark(b),
+                f"{sm.get('length_a_mm', nan):.1f}",
+                f"{sm.get('length_b_mm', nan):.1f}",
                 f"{sm.get('ease', 1.0):.3f}",
-                f"{sm.get('mismatch_mm', float('nan')):.2f}",
+                f"{sm.get('mismatch_mm', nan):+.2f}",
+                "; ".join(status),
             ]
             for j, text in enumerate(values):
-                self.seams.setItem(i, j, QtWidgets.QTableWidgetItem(text))
+                item = QtWidgets.QTableWidgetItem(text)
+                item.setToolTip(text)
+                if is_off:
+                    item.setBackground(red)
+                elif changed or corners:
+                    item.setBackground(yellow)
+                if j == 5 and is_off:
+                    font = item.font()
+                    font.setBold(True)
+                    item.setFont(font)
+                self.seams.setItem(i, j, item)
         self.seams.resizeColumnsToContents()
+        index = self.tabs.indexOf(self.seams)
+        self.tabs.setTabText(index, f"Seams ({bad} off > {SEAM_OFF_MM:g} mm)" if bad else "Seams")
+        self.seams_off = bad
 
 
 def _metric_text(column: str, value) -> str:

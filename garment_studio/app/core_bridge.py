@@ -621,7 +621,12 @@ def metric_rows(metrics: dict, seg: Segmentation | None = None, psg_names: dict 
     if t:
         rows.append(
             _metric_row("total", t)
-            | {"sym mm": t.get("symmetry_max_mm", 0.0), "seam Δ mm": t.get("seam_mismatch_max_mm", 0.0)}
+            | {
+                "sym mm": t.get("symmetry_max_mm", 0.0),
+                # Every plain seam, the ones the solver left free too: the held ones alone
+                # read 0.00 while a free seam may be several mm off (see the seam report).
+                "seam Δ mm": t.get("seam_mismatch_all_max_mm", t.get("seam_mismatch_max_mm", 0.0)),
+            }
         )
     return rows
 

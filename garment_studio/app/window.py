@@ -14,7 +14,7 @@ from garment_studio import __version__
 from garment_studio.app import core_bridge as core
 from garment_studio.app import project as projfile
 from garment_studio.app.canvas import PatternCanvas
-from garment_studio.app.controls import FlattenPanel, MetricsPanel, QAPanel, SegmentationPanel
+from garment_studio.app.controls import SEAM_OFF_MM, FlattenPanel, MetricsPanel, QAPanel, SegmentationPanel
 from garment_studio.app.session import Session
 from garment_studio.app.view3d import MeshView, picking_structures
 from garment_studio.app.workers import JobRunner
@@ -959,7 +959,24 @@ class MainWindow(QtWidgets.QMainWindow):
             self.metrics_panel.histogram.set_values(100 * frame.face_stretch, self.session.garment.face_areas)
         if frame.metrics:
             self.metrics_panel.set_metrics(frame.metrics.get("rows", []))
-            self.metrics_panel.set_seams(frame.metrics.get("seams", []))
+            seams = frame.metrics.get("seams", [])
+            s = self.session
+            edited = core.edited_segments(s.psg_base, s.psg)
+            moved = {panel for panel, _ in s.pins}
+            self.metrics_panel.set_seams(seams, edited, moved)
+            touched = [
+                sm
+                for sm in seams
+                if ({tuple(sm["a"]), tuple(sm["b"])} & edited or {sm["a"][0], sm["b"][0]} & moved)
+                and abs(sm.get("mismatch_mm", 0.0)) > SEAM_OFF_MM
+            ]
+            if touched:
+                worst = max(touched, key=lambda sm: abs(sm["mismatch_mm"]))
+                self.status(
+                    f"{len(touched)} seam{'s' if len(touched) > 1 else ''} of the edited pieces "
+                    f"off by more than {SEAM_OFF_MM:g} mm (worst {' / '.join(worst['a'])} against "
+                    f"{' / '.join(worst['b'])}: {worst['mismatch_mm']:+.1f} mm); see Metrics > Seams"
+                )
             problems = frame.metrics.get("problems", [])
             if problems:
                 self.status("; ".join(problems))

@@ -203,3 +203,43 @@ def test_edits_survive_save_and_reopen(edit_window, qtbot, tmp_path):
     print(f"reopened and re-flattened cold: pins within {worst:.4f} mm")
     assert worst < 0.5 and _flipped(w, name) == 0
     s.mark_clean()
+
+
+def _seam_rows(w) -> list[list[str]]:
+    table = w.metrics_panel.seams
+    return [[table.item(i, j).text() for j in range(table.columnCount())] for i in range(table.rowCount())]
+
+
+def test_seam_report_marks_the_seams_of_edited_pieces(edit_window, qtbot, screenshots):
+    """A split sewn segment: both halves' seams are marked edited in the report, with their mismatch; undo clears it."""
+    w, s = edit_window, edit_window.session
+    pname, seg = next(
+        (p, g) for p, b in s.psg.panels.items() for g in b.segments if g.partner is not None and len(g.vertices) >= 5
+    )
+    qname, tname = seg.partner
+    middle = int(seg.vertices[len(seg.vertices) // 2])
+    halves = {f"{pname} / {seg.name}.1", f"{pname} / {seg.name}.2"}
+
+    def rows_of_halves():
+        return [r for r in _seam_rows(w) if {r[0].removeprefix("✎ "), r[1].removeprefix("✎ ")} & halves]
+
+    assert rows_of_halves() == []
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        assert w.split_segment(pname, seg.name, middle)
+    w.wait_idle(60)
+    rows = _seam_rows(w)
+    edited = rows_of_halves()
+    assert len(edited) == 2
+    for r in edited:
+        assert r[0].startswith("✎ ") and r[1].startswith("✎ ") and "edited:" in r[6]
+        assert f"{qname} / {tname}." in (r[0] + r[1])  # sewn half to half
+        assert r[5][0] in "+-" and abs(float(r[5])) < 1000
+    # The worst seam first, each mismatch signed in mm.
+    off = [abs(float(r[5])) for r in rows]
+    assert off == sorted(off, reverse=True)
+    w.metrics_panel.tabs.setCurrentWidget(w.metrics_panel.seams)
+    w.save_screenshot(screenshots / "seam_report_after_split.png")
+    w.metrics_panel.tabs.setCurrentIndex(0)
+    s.undo_stack.undo()
+    w.wait_idle(60)
+    assert rows_of_halves() == []
