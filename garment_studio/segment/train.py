@@ -10,7 +10,8 @@ checked).  Augmentation:
 - small rotations about the up axis and left/right mirroring with the labels
   swapped, applied to finished features (:func:`~garment_studio.segment.features.transform_graph`);
 - scale: the features are exactly unit/scale invariant (tested), so a random
-  scale would change nothing and is not drawn.
+  scale would change nothing and is not drawn; a garment stretched or shrunk
+  along its up axis (other proportions) is a new sample, features recomputed.
 
 Optimiser as the paper: AdamW (lr 0.002, betas 0.99/0.999), the learning rate
 halved when the epoch training loss plateaus (min 1e-6).  The corpus has no
@@ -51,6 +52,8 @@ class TrainConfig:
     max_rotation_deg: float = 10.0
     densities: tuple = (1500, 2500, 4000)
     remesh_densities: tuple = (3000,)
+    # Heights of extra variants relative to the garment (stretched along its up axis).
+    height_scales: tuple = (0.8, 1.25)
     seed: int = 0
     threads: int = 1
     model: dict = field(default_factory=dict)
@@ -136,6 +139,14 @@ def check_split(items) -> None:
         raise ValueError(f"designs in both train and test splits: {', '.join(both)}")
 
 
+def stretch_height(garment: Garment, factor: float) -> Garment:
+    """The garment scaled by ``factor`` along its up axis (about its centre), labels kept."""
+    up = np.asarray(garment.up, dtype=np.float64)
+    V = np.asarray(garment.vertices, dtype=np.float64)
+    height = (V - V.mean(axis=0)) @ up
+    return garment.replace(vertices=V + np.outer((factor - 1.0) * height, up))
+
+
 def make_samples(garment: Garment, name: str, category: str, classes: list[str], cfg: TrainConfig):
     """The remeshed training variants of one labelled garment."""
     from garment_studio.segment.features import face_graph_features
@@ -153,6 +164,11 @@ def make_samples(garment: Garment, name: str, category: str, classes: list[str],
         variants += [g]
     if not variants:
         variants = [g]
+    # Proportions vary between designs far more than the corpus shows (a tunic is a
+    # t-shirt 1.5x as long; tiers and yokes sit at other heights): shorter and longer
+    # copies of the middle variant, features recomputed (they are not linear in height).
+    base = variants[len(variants) // 2]
+    variants += [stretch_height(base, k) for k in cfg.height_scales]
     return [Sample(name, category, face_graph_features(v), np.asarray(v.labels), mirror) for v in variants]
 
 

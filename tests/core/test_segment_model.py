@@ -107,3 +107,22 @@ def test_overfits_a_small_garment():
         opt.step()
     acc = float((net(batch)[0].argmax(1) == batch["labels"]).float().mean())
     assert acc > 0.95
+
+
+def test_height_stretch_augmentation():
+    """Training also sees the garment shorter and longer (other proportions), with its labels."""
+    from garment_studio.mesh.io import read_mesh
+    from garment_studio.pattern.labels import canonical_labels
+    from garment_studio.resources import SAMPLES
+    from garment_studio.segment.train import TrainConfig, make_samples, stretch_height
+
+    folder = SAMPLES / "skirt_2002_001"
+    g = read_mesh(folder / "skirt_2002_001_sim.obj", labels=folder / "skirt_2002_001_face_panels.txt")
+    longer = stretch_height(g, 1.25)
+    assert np.allclose(np.ptp(longer.vertices, axis=0), np.ptp(g.vertices, axis=0) * [1.0, 1.25, 1.0])
+    assert (longer.labels == g.labels).all()
+    cfg = TrainConfig(densities=(1500,), remesh_densities=(), height_scales=(0.8, 1.25))
+    samples = make_samples(g, "skirt_2002_001", "skirt", canonical_labels(), cfg)
+    assert len(samples) == 3
+    heights = [np.ptp(s.graph.node[:, 1]) for s in samples]  # normalised centroid height
+    assert heights[1] < heights[0] < heights[2]
