@@ -29,7 +29,12 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--no-corpus", action="store_true", help="skip the whole-corpus ground-truth comparison")
     parser.add_argument("--limit", type=int, default=0, help="at most this many garments in the corpus comparison")
-    parser.add_argument("--template", default="auto", help="'auto' (built-in templates) or 'none' (labels only)")
+    parser.add_argument(
+        "--template",
+        default="auto",
+        help="'auto' (built-in templates, chosen automatically), 'spec' (each corpus garment's own GarmentCode "
+        "specification as its template: the best a template can do) or 'none' (labels only)",
+    )
     parser.add_argument("--repeat", type=int, default=3, help="timing repetitions (best is reported)")
     parser.add_argument("-o", "--output", default="benchmark_flatten.md", help="markdown file to write")
     parser.add_argument(
@@ -44,11 +49,18 @@ def _face_count(cg) -> int:
         return sum(1 for _ in fh)
 
 
-def _match(garment, template: str):
+def _match(garment, template: str, corpus_garment=None):
     from garment_studio.flatten.segments import segments_from_labels
 
     if template == "none":
         return segments_from_labels(garment)
+    if template == "spec" and corpus_garment is not None:
+        from garment_studio.pattern.from_spec import template_from_spec
+        from garment_studio.pattern.psg import extract_psg
+        from garment_studio.pattern.spec import parse_spec
+
+        spec = parse_spec(corpus_garment.specification(), source=str(corpus_garment.spec_path))
+        return extract_psg(garment, template=template_from_spec(spec))
     try:
         from garment_studio.pattern.psg import extract_psg
 
@@ -123,7 +135,7 @@ def bench_garment(cg, template: str, repeat: int) -> dict:
     garment = cg.load()
     truth = cg.pattern_corners_cm()
     t0 = time.perf_counter()
-    match = _match(garment, template)
+    match = _match(garment, template, cg)
     t_match = time.perf_counter() - t0
     t_prep, system = _best(lambda: prepare(garment, match), 1)
     on, off = Toggles(), Toggles.none()
@@ -395,15 +407,21 @@ def run(args) -> int:
         )
         grain = np.array([p["grain"] for p in per_panel])
         if len(grain) and np.any(np.isfinite(grain)):
+
+            def piece_kind(name: str) -> str:
+                return "_".join(
+                    w for w in name.split("_") if w not in ("left", "right", "front", "back") and not w.isdigit()
+                )
+
             off = sorted(((p["grain"], p["panel"]) for p in per_panel if p["grain"] > 5), reverse=True)
             kinds: dict[str, list[float]] = {}
             for g, name in off:
-                kinds.setdefault(
-                    "_".join(
-                        w for w in name.split("_") if w not in ("left", "right", "front", "back") and not w.isdigit()
-                    ),
-                    [],
-                ).append(g)
+                kinds.setdefault(piece_kind(name), []).append(g)
+            within: dict[str, list[int]] = {}
+            for p in per_panel:
+                entry = within.setdefault(piece_kind(p["panel"]), [0, 0])
+                entry[0] += bool(p["grain"] <= 5)
+                entry[1] += 1
             out.append(
                 f"- grain (our warp +v against the true pattern's +y): median {np.nanmedian(grain):.1f} deg, "
                 f"90th percentile {np.nanpercentile(grain, 90):.1f}; {len(off)}/{len(grain)} pieces more than 5 deg off"
@@ -416,6 +434,8 @@ def run(args) -> int:
                     if off
                     else ""
                 )
+                + "; within 5 deg per kind: "
+                + ", ".join(f"{k} {a}/{n}" for k, (a, n) in sorted(within.items()))
             )
         allp = per_panel
         if allp:

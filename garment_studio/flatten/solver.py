@@ -1338,9 +1338,11 @@ def _template_turn(p: PanelData, Z: np.ndarray) -> float | None:
     the least length-weighted absolute disagreement).  The median, not the mean:
     a template is another design of the garment type, whose slanted side seams or
     collar points differ from this one's while its hems and centre lines agree
-    (corpus, built-in templates chosen automatically: pieces more than 5 degrees
-    off their true grain 28/235 with the median, 44/235 with the mean).  None when
-    less than half the outline has template directions.
+    (corpus, built-in templates chosen automatically, turning the finished
+    layouts: pieces more than 5 degrees off their true grain 28/235 with the
+    median, 44/235 with the mean, 74/235 along the up axis; 30/235 when the solve
+    turns them, after stage 1 too, so the stretch term measures along this warp).
+    None when less than half the outline has template directions.
     """
     angles, weights, total = [], [], 0.0
     for s in p.segments:
