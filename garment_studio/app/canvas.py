@@ -13,6 +13,8 @@ SMALL_PIECE_SHARE = 0.05
 LAYOUT_ROUNDS = 8  # at most this many rounds of layout and fit to find the zoom that sizes the labels
 LABEL_PAD_PX = 10.0  # room around a name label, in view pixels
 DOT_PX = 8.0  # a corner dot's diameter, in view pixels
+FIT_MARGIN_MM = 25.0  # room around the pattern when it is fitted in the view
+SCENE_MARGIN_MM = 20.0  # the scene rect around the pieces (less than the fit's: no scroll bars once fitted)
 
 
 def _label_font() -> QtGui.QFont:
@@ -277,7 +279,9 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         rect = self.scene().itemsBoundingRect()
         if self._layout_rect is not None:
             rect = rect.united(self._layout_rect)
-        self.scene().setSceneRect(rect.adjusted(-50, -50, 50, 50))
+        # No wider than what fit() frames, so the fitted view needs no scroll bars (bars that came
+        # after the fit took their width off the view and cut the pieces at its edge).
+        self.scene().setSceneRect(rect.adjusted(-SCENE_MARGIN_MM, -SCENE_MARGIN_MM, SCENE_MARGIN_MM, SCENE_MARGIN_MM))
         if self._auto_fit:
             self.fit()
 
@@ -291,13 +295,18 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         if self._layout_rect is not None and self.placed:
             rect = rect.united(self._layout_rect)
         if rect.isValid() and rect.width() > 0:
-            self.fitInView(rect.adjusted(-20, -20, 20, 20), QtCore.Qt.KeepAspectRatio)
+            m = FIT_MARGIN_MM
+            self.fitInView(rect.adjusted(-m, -m, m, m), QtCore.Qt.KeepAspectRatio)
 
     def outline_signature(self) -> np.ndarray:
         """All drawn outlines concatenated (for tests: did the panels change?)."""
         return np.concatenate([self.placed[n] for n in sorted(self.placed)]) if self.placed else np.zeros((0, 2))
 
     # ---------------------------------------------------------- layout
+    def display_name(self, name: str) -> str:
+        """The name a piece is shown by: the pattern graph's (as in the metrics, seam report and menus)."""
+        return self._psg_name.get(name, name)
+
     def _label_px(self, name: str) -> tuple[float, float]:
         """Width and height in view pixels of a panel's name label (it ignores the zoom)."""
         size = self._label_sizes.get(name)
@@ -339,7 +348,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         # Less a scroll bar's width each way: the bars may come with the new scene rect.
         bar = self.style().pixelMetric(QtWidgets.QStyle.PM_ScrollBarExtent)
         vw, vh = max(view.width() - bar, 1), max(view.height() - bar, 1)
-        label_px = {n: self._label_px(n) for n in names}
+        label_px = {n: self._label_px(self.display_name(n)) for n in names}
         extent = {n: tuple(float(d) for d in sizes[n][1] - sizes[n][0]) for n in names}
         px_per_mm = None  # unknown before the first round: no room for labels yet
         for _ in range(LAYOUT_ROUNDS):
@@ -367,13 +376,15 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             if self._row_width is not None:
                 candidates.add(self._row_width)
             packed = {r: _pack(names, slots, gap, r, first_small) for r in candidates}
-            scale = {r: min(vw / (p[1] + 40.0), vh / (p[2] + 40.0)) for r, p in packed.items()}
+            scale = {
+                r: min(vw / (p[1] + 2 * FIT_MARGIN_MM), vh / (p[2] + 2 * FIT_MARGIN_MM)) for r, p in packed.items()
+            }
             row_width = max(scale, key=scale.get)
             if self._row_width in scale and scale[self._row_width] >= 0.95 * scale[row_width]:
                 row_width = self._row_width
             corners, width, height = packed[row_width]
-            # What fit() will give: the layout with its 20 mm margins in the viewport.
-            fitted = min(vw / (width + 40.0), vh / (height + 40.0))
+            # What fit() will give: the layout with its margins in the viewport.
+            fitted = min(vw / (width + 2 * FIT_MARGIN_MM), vh / (height + 2 * FIT_MARGIN_MM))
             if px_per_mm is not None and fitted >= px_per_mm:
                 break  # the labels were sized for this zoom or a closer one: they fit
             # Only ever zoom out, so the rounds settle (the rows reflow as slots grow).
@@ -398,7 +409,9 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         fill = scene.addPath(QtGui.QPainterPath())
         fill.setData(0, name)
         fill.setZValue(0)
-        label = scene.addSimpleText(name)
+        label = scene.addSimpleText(self.display_name(name))
+        if self.display_name(name) != name:
+            label.setToolTip(f"{self.display_name(name)} (label {name!r} in the mesh)")
         label.setFont(_label_font())
         label.setFlag(QtWidgets.QGraphicsItem.ItemIgnoresTransformations)
         label.setZValue(5)

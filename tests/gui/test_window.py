@@ -238,3 +238,19 @@ def test_export_dialog_offers_every_format_and_option(window):
     assert options["tile"] in core.export_choices()["tile"] and options["seam_allowance"] == 15.0
     assert options["profile"] in core.export_choices()["profile"] and options["units"] in core.export_choices()["units"]
     dialog.deleteLater()
+
+
+def test_pattern_pieces_are_named_as_in_the_metrics(window):
+    """The demo's file labels have their own names; the canvas shows the pattern graph's, like the tables."""
+    assert window.wait_idle(120)
+    s = window.session
+    if s.seg is None or s.seg.source != "file":
+        window.open_demo()
+        assert window.wait_idle(120)
+    assert s.frame is not None and s.frame.final, window.dialogs.log
+    names = core.psg_panel_names(s.psg, window.outlines)
+    shown = {n: items["label"].text() for n, items in window.canvas._items.items()}
+    assert shown and shown == {n: names[n] for n in shown}
+    assert any(n != names[n] for n in shown)  # the file's names differ: the test would see a mix-up
+    table = {r["panel"] for r in s.frame.metrics.get("rows", [])} - {"total"}
+    assert set(shown.values()) <= table
