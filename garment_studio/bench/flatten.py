@@ -178,7 +178,8 @@ def bench_garment(cg, template: str, repeat: int) -> dict:
         "problems": list(system.problems)
         + list(system.cache.get("fit_problems", []))
         + list(system.cache.get("sym_problems", []))
-        + list(system.cache.get("seam_problems", [])),
+        + list(system.cache.get("seam_problems", []))
+        + list(system.cache.get("outline_problems", [])),
     }
 
 

@@ -133,5 +133,6 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
         + tuple(system.cache.get("fit_problems", ()))
         + tuple(system.cache.get("sym_problems", ()))
         + tuple(system.cache.get("seam_problems", ()))
-        + tuple(system.cache.get("flip_problems", ())),
+        + tuple(system.cache.get("flip_problems", ()))
+        + tuple(system.cache.get("outline_problems", ())),
     )

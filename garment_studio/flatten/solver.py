@@ -1506,6 +1506,30 @@ def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
     return Z
 
 
+def _outline_problems(system: System, Z: np.ndarray) -> list[str]:
+    """A note for every panel whose flattened outline crosses itself (it cannot be cut as it is).
+
+    Seen on the corpus's circle-skirt tier (skirt_1004_001 skirt_front_0): its
+    waist is gathered onto a 23 % shorter edge, the sewn 3D mesh shows the short
+    length (882 mm against 1142 mm cut), and a ring that short inside closes
+    past a full turn (about 400 degrees where the true pattern has 337).  The
+    flattening cannot see the gathers; the template's ease (or a template of
+    this design) can, see MAX_EASE.
+    """
+    from garment_studio.flatten.metrics import outline_self_intersects
+
+    notes = []
+    for p in system.panels:
+        X = Z[p.offset + p.outer]
+        if len(X) >= 3 and np.all(np.isfinite(X)) and outline_self_intersects(X):
+            notes.append(
+                f"panel {p.name!r}: its flattened outline overlaps itself, so it cannot be cut as it is "
+                "(a flared piece whose gathered edge the sewn 3D mesh shows shorter than it is cut closes "
+                "past a full turn)"
+            )
+    return notes
+
+
 def _energies(system, Z, J, R, T_s, weights, toggles, fac: _Factor | None) -> dict:
     fw = system.face_weight
     n_p = max(len(system.panels), 1)
@@ -1704,6 +1728,7 @@ def solve(
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
     Z = _repair_flips(system, Z)
+    system.cache["outline_problems"] = _outline_problems(system, Z)
     J = _jacobians(system, Z)
     R = _closest_rotations(J)
     e = _energies(system, Z, J, R, _stretch_targets(J, R), weights, toggles, fac2)

@@ -115,3 +115,26 @@ def test_a_solve_from_a_tangled_start_ends_without_flips():
     assert metrics.flipped_faces(step.uv[p.offset : p.offset + p.n], p.faces) == 0
     assert system.cache["flips_repaired"] > 0
     assert not system.cache["flip_problems"]
+
+
+def test_an_outline_that_closes_past_a_full_turn_is_reported():
+    from garment_studio.flatten.result import to_pattern
+
+    notes = {}
+    for sweep in (330.0, 400.0):
+        flat, faces = _ring_sector(sweep_deg=sweep, n_around=60, n_across=4)
+        g = Garment(
+            _wrap_on_cylinder(flat),
+            faces,
+            labels=np.zeros(len(faces), dtype=np.int64),
+            label_names=("ring",),
+            units="mm",
+        )
+        system = prepare(g)
+        step = run(system, toggles=Toggles.none())
+        p = system.panels[0]
+        crossed = metrics.outline_self_intersects(step.uv[p.offset + p.outer])
+        notes[sweep] = (crossed, [q for q in to_pattern(system, step).problems if "overlaps itself" in q])
+    # The draped ring is developable: it comes back as cut, a gap for 330 degrees, an overlap for 400.
+    assert notes[330.0] == (False, [])
+    assert notes[400.0][0] and len(notes[400.0][1]) == 1
