@@ -14,7 +14,7 @@ LAYOUT_ROUNDS = 8  # at most this many rounds of layout and fit to find the zoom
 LABEL_PAD_PX = 10.0  # room around a name label, in view pixels
 DOT_PX = 8.0  # a corner dot's diameter, in view pixels
 FIT_MARGIN_MM = 25.0  # room around the pattern when it is fitted in the view
-SCENE_MARGIN_MM = 20.0  # the scene rect around the pieces (less than the fit's: no scroll bars once fitted)
+SCENE_MARGIN_MM = 50.0  # the scene rect around the pieces (room to pan past the fitted view)
 
 
 def _label_font() -> QtGui.QFont:
@@ -176,6 +176,10 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self.setTransformationAnchor(QtWidgets.QGraphicsView.AnchorUnderMouse)
         self.setBackgroundBrush(QtGui.QColor(250, 250, 248))
         self.setMinimumWidth(300)
+        # Scroll bars always shown: bars that came and went with the scene rect changed the view's
+        # size after a fit (cutting pieces at its edge) and moved the pattern under the mouse.
+        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOn)
+        self.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOn)
         self.show_seams = True
         self.show_axes = True
         self.show_grain = True
@@ -279,8 +283,6 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         rect = self.scene().itemsBoundingRect()
         if self._layout_rect is not None:
             rect = rect.united(self._layout_rect)
-        # No wider than what fit() frames, so the fitted view needs no scroll bars (bars that came
-        # after the fit took their width off the view and cut the pieces at its edge).
         self.scene().setSceneRect(rect.adjusted(-SCENE_MARGIN_MM, -SCENE_MARGIN_MM, SCENE_MARGIN_MM, SCENE_MARGIN_MM))
         if self._auto_fit:
             self.fit()
@@ -344,10 +346,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         small = {n for n in names if self._slots[n][0] * self._slots[n][1] < SMALL_PIECE_SHARE * largest}
         names = sorted(names, key=lambda n: n in small)  # stable: the name order within each group
         first_small = next((n for n in names if n in small), None)
-        view = self.viewport().size()
-        # Less a scroll bar's width each way: the bars may come with the new scene rect.
-        bar = self.style().pixelMetric(QtWidgets.QStyle.PM_ScrollBarExtent)
-        vw, vh = max(view.width() - bar, 1), max(view.height() - bar, 1)
+        view = self.viewport().size()  # the scroll bars are always on: this is the size fit() fills
+        vw, vh = max(view.width(), 1), max(view.height(), 1)
         label_px = {n: self._label_px(self.display_name(n)) for n in names}
         extent = {n: tuple(float(d) for d in sizes[n][1] - sizes[n][0]) for n in names}
         px_per_mm = None  # unknown before the first round: no room for labels yet

@@ -20,6 +20,7 @@ def _unavailable(label: QtWidgets.QLabel, reason: str | None) -> None:
 class SegmentationPanel(QtWidgets.QGroupBox):
     run_requested = QtCore.Signal()
     refine_requested = QtCore.Signal()
+    absorb_requested = QtCore.Signal()  # paint the very small pieces into their neighbours
 
     def __init__(self, parent=None):
         super().__init__("Segmentation", parent)
@@ -46,13 +47,22 @@ class SegmentationPanel(QtWidgets.QGroupBox):
         self.warnings.setStyleSheet("QLabel { color: #8a4b00; }")
         self.warnings.setVisible(False)
         form.addRow(self.warnings)
+        self.absorb_button = QtWidgets.QPushButton("Paint small pieces into their neighbours")
+        self.absorb_button.setToolTip(
+            "Give each very small piece's faces to the piece it shares the longest border with (one undo step)"
+        )
+        self.absorb_button.setVisible(False)
+        self.absorb_button.clicked.connect(self.absorb_requested)
+        form.addRow(self.absorb_button)
         self.note = QtWidgets.QLabel()
         self.note.setWordWrap(True)
         form.addRow(self.note)
 
-    def set_warnings(self, warnings) -> None:
+    def set_warnings(self, warnings, small_pieces: int = 0) -> None:
         """What to check in the labels (the model's notes, suspiciously small pieces), one paragraph each."""
         import html
+
+        self.absorb_button.setVisible(small_pieces > 0)
 
         self.warnings.setVisible(bool(warnings))
         self.warnings.setText("".join(f"<p style='margin:2px 0'>⚠ {html.escape(w)}</p>" for w in warnings))

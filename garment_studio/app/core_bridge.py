@@ -326,10 +326,14 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
     return Segmentation(labels, seg.names, seg.confidence, seg.garment_type, seg.source, seg.probabilities, seg.notes)
 
 
-# A model piece under this share of the garment's area is most likely a stray bit of a wrong
-# segmentation (the demo shirt's cuff slivers are 0.4 and 0.65 %; its smallest true piece, a
-# sleeve half, is 7.5 %).
+# Pieces of a model segmentation that are most likely stray bits of a wrong one: under
+# SMALL_PIECE_AREA of the garment's area, or under SMALL_UNSURE_AREA with a mean confidence
+# under SMALL_UNSURE_CONFIDENCE.  Measured with the current model: the demo shirt (no cuffs)
+# gets four cuff pieces of 1.6-2.4 % at mean confidence 0.61-0.66; tshirt_2004_003's true
+# cuffs are 1.6-1.7 % at 0.72-0.79; the smallest true body piece seen is a sleeve half at 7.4 %.
 SMALL_PIECE_AREA = 0.01
+SMALL_UNSURE_AREA = 0.03
+SMALL_UNSURE_CONFIDENCE = 0.7
 
 
 def _plain_note(note: str) -> str:
@@ -359,6 +363,43 @@ def _plain_note(note: str) -> str:
     return text if text.endswith((".", "!", "?")) else text + "."
 
 
+def small_pieces(garment: Garment, seg: Segmentation | None) -> list[int]:
+    """Labels of a segmentation's pieces under :data:`SMALL_PIECE_AREA` of the garment, smallest first.
+
+    Labels from the garment file are taken as they are (none is small).
+    """
+    if seg is None or garment is None or seg.source == "file" or len(seg.labels) != garment.n_faces:
+        return []
+    areas = np.asarray(garment.face_areas, dtype=np.float64)
+    labels = np.asarray(seg.labels)
+    ok = (labels >= 0) & (labels < len(seg.names))
+    total = float(areas.sum())
+    if total <= 0 or not ok.any():
+        return []
+    share = np.bincount(labels[ok], weights=areas[ok], minlength=len(seg.names)) / total
+    faces = np.bincount(labels[ok], minlength=len(seg.names))
+    conf = np.ones(len(seg.names))
+    if seg.confidence is not None and len(seg.confidence) == len(labels):
+        conf_sum = np.bincount(labels[ok], weights=np.asarray(seg.confidence)[ok], minlength=len(seg.names))
+        conf = conf_sum / np.maximum(faces, 1)
+    small = (share < SMALL_PIECE_AREA) | ((share < SMALL_UNSURE_AREA) & (conf < SMALL_UNSURE_CONFIDENCE))
+    return [int(k) for k in np.argsort(share, kind="stable") if faces[k] > 0 and small[k]]
+
+
+def neighbour_label(garment: Garment, seg: Segmentation, label: int) -> int | None:
+    """The label that shares the most edges with piece ``label`` (where to paint a stray piece), or None."""
+    labels = np.asarray(seg.labels)
+    adjacency = garment.face_adjacency
+    inside = np.flatnonzero(labels == label)
+    across = adjacency[inside].ravel()
+    across = across[across >= 0]
+    others = labels[across]
+    others = others[(others != label) & (others >= 0)]
+    if len(others) == 0:
+        return None
+    return int(np.bincount(others).argmax())
+
+
 def segmentation_warnings(garment: Garment, seg: Segmentation | None) -> list[str]:
     """What a pattern maker should check in these labels, in plain words.
 
@@ -369,26 +410,37 @@ def segmentation_warnings(garment: Garment, seg: Segmentation | None) -> list[st
     if seg is None or garment is None:
         return []
     out = [_plain_note(n) for n in seg.notes]
-    if seg.source == "file" or len(seg.labels) != garment.n_faces:
-        return out
     areas = np.asarray(garment.face_areas, dtype=np.float64)
-    total = float(areas.sum())
     labels = np.asarray(seg.labels)
-    ok = (labels >= 0) & (labels < len(seg.names))
-    if total <= 0 or not ok.any():
-        return out
-    share = np.bincount(labels[ok], weights=areas[ok], minlength=len(seg.names)) / total
-    faces = np.bincount(labels[ok], minlength=len(seg.names))
-    for label in np.argsort(share):
-        if faces[label] == 0 or share[label] >= SMALL_PIECE_AREA:
-            continue
+    very, unsure = [], []
+    for label in small_pieces(garment, seg):
+        mine = labels == label
+        share = float(areas[mine].sum() / areas.sum())
         conf = ""
         if seg.confidence is not None and len(seg.confidence) == len(labels):
-            conf = f", mean confidence {float(np.mean(seg.confidence[labels == label])):.2f}"
+            conf = f", mean confidence {float(np.mean(seg.confidence[mine])):.2f}"
+        n = int(mine.sum())
+        text = f"{seg.names[label]!r} ({100 * share:.1f} % of the garment, {n} face{'s' if n != 1 else ''}{conf})"
+        (very if share < SMALL_PIECE_AREA else unsure).append(text)
+    advice = (
+        "If so, paint {it} into the {piece} beside {it} (Brush or Fill, or 'Paint small pieces into their neighbours')."
+    )
+    for pieces, one, many in (
+        (very, "Piece {} is very small", "Pieces {} are very small"),
+        (
+            unsure,
+            "Piece {} is small and the model is unsure of it",
+            "Pieces {} are small and the model is unsure of them",
+        ),
+    ):
+        if not pieces:
+            continue
+        it = "it" if len(pieces) == 1 else "them"
+        stray = "a stray bit" if len(pieces) == 1 else "stray bits"
+        head = (one if len(pieces) == 1 else many).format(", ".join(pieces))
         out.append(
-            f"Piece {seg.names[label]!r} is very small ({100 * share[label]:.1f} % of the garment, "
-            f"{faces[label]} faces{conf}): probably a stray bit of a wrong segmentation. "
-            "If so, paint it into the piece beside it (Brush or Fill)."
+            f"{head}: {'it' if len(pieces) == 1 else 'they'} may be {stray} of a wrong segmentation "
+            f"(like cuffs on a garment without any). {advice.format(it=it, piece='piece' if len(pieces) == 1 else 'pieces')}"
         )
     return out
 

@@ -217,6 +217,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.canvas.measured.connect(lambda mm: self.status(f"Measured {mm:.1f} mm (Shift + drag on the pattern)"))
         self.seg_panel.run_requested.connect(self.run_segmentation)
         self.seg_panel.refine_requested.connect(self.run_refine)
+        self.seg_panel.absorb_requested.connect(self.absorb_small_pieces)
         self.qa_panel.tool_changed.connect(self.view3d.set_tool)
         self.qa_panel.radius_changed.connect(lambda r: setattr(self.view3d, "brush_radius", r))
         self.qa_panel.label_changed.connect(self._on_brush_label)
@@ -685,11 +686,43 @@ class MainWindow(QtWidgets.QMainWindow):
         """The model's notes and suspiciously small pieces: in the dock and behind a status-bar button."""
         s = self.session
         self.seg_warnings = core.segmentation_warnings(s.garment, s.seg)
-        self.seg_panel.set_warnings(self.seg_warnings)
+        self.seg_panel.set_warnings(self.seg_warnings, len(core.small_pieces(s.garment, s.seg)))
         n = len(self.seg_warnings)
         self.seg_notes_button.setVisible(n > 0)
         self.seg_notes_button.setText(f"⚠ {n} note{'s' if n != 1 else ''} on the segmentation")
         self.seg_notes_button.setToolTip("\n\n".join(self.seg_warnings))
+
+    def absorb_small_pieces(self) -> int:
+        """Paint every very small piece into the piece it shares the longest border with; one undo step.
+
+        The model leaves slivers (cuffs at the sleeve ends) that are not pieces
+        of the garment; this is the brush work a pattern maker would do by hand.
+        Returns the number of pieces painted away.
+        """
+        s = self.session
+        done, names = 0, []
+        if not any(core.neighbour_label(s.garment, s.seg, k) is not None for k in core.small_pieces(s.garment, s.seg)):
+            self.status("No small piece has a neighbour to paint it into")
+            return 0
+        s.undo_stack.beginMacro("Paint small pieces into their neighbours")
+        try:
+            # Smallest first, against the labels as they are after each one (a sliver next to a sliver).
+            for _ in range(len(core.small_pieces(s.garment, s.seg))):
+                pieces = core.small_pieces(s.garment, s.seg)
+                target = next(
+                    ((k, t) for k in pieces if (t := core.neighbour_label(s.garment, s.seg, k)) is not None), None
+                )
+                if target is None:
+                    break
+                label, into = target
+                faces = np.flatnonzero(s.seg.labels == label)
+                names.append(f"{s.seg.names[label]} into {s.seg.names[into]}")
+                s.relabel(faces, into, f"Paint {s.seg.names[label]} into {s.seg.names[into]}")
+                done += 1
+        finally:
+            s.undo_stack.endMacro()
+        self.status("Painted " + "; ".join(names))
+        return done
 
     def _show_seg_notes(self) -> None:
         self.dock.show()

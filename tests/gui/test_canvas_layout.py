@@ -86,15 +86,15 @@ def test_small_pieces_come_last_with_their_label_under_them(canvas):
     assert _view_rect(canvas, canvas._items["torso_front"]["fill"]).contains(big)
 
 
-def test_fitted_pattern_needs_no_scroll_bars(canvas, qtbot):
-    """Scroll bars that come after the fit take their width off the view and cut the pieces at its edge."""
+def test_fitted_pattern_keeps_its_view_size(canvas, qtbot):
+    """Scroll bars that came after the fit took their width off the view and cut the pieces at its edge."""
+    size = canvas.viewport().size()
     canvas.fit()
     qtbot.wait(10)
-    assert not canvas.horizontalScrollBar().isVisible()
-    assert not canvas.verticalScrollBar().isVisible()
+    assert canvas.viewport().size() == size
     viewport = QtCore.QRectF(canvas.viewport().rect())
     assert all(viewport.contains(_view_rect(canvas, items["fill"])) for items in canvas._items.values())
-    # Zoomed in, the user can scroll over the pattern again.
-    canvas.scale(3, 3)
+    assert all(viewport.contains(_view_rect(canvas, items["label"])) for items in canvas._items.values())
+    canvas.scale(3, 3)  # zoomed in: the view keeps its size too
     qtbot.wait(10)
-    assert canvas.horizontalScrollBar().isVisible() or canvas.verticalScrollBar().isVisible()
+    assert canvas.viewport().size() == size

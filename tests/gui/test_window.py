@@ -291,7 +291,9 @@ def test_small_pieces_are_named_as_likely_wrong(window):
     warnings = core.segmentation_warnings(g, seg)
     assert len(warnings) == 2
     assert warnings[0].startswith("The model is unsure")
-    assert "'sleeve_cuff_left_back' is very small" in warnings[1] and "20 faces" in warnings[1]
+    assert warnings[1].startswith("Piece 'sleeve_cuff_left_back' (") and "is very small" in warnings[1]
+    assert "20 faces" in warnings[1]
+    assert "stray bit of a wrong segmentation" in warnings[1]
     assert "mean confidence 0.55" in warnings[1]
     # The same labels from the file are the file's: nothing to say about them.
     file_like = core.Segmentation(seg.labels, seg.names, None, None, "file")
@@ -318,9 +320,19 @@ def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, 
         window.seg_notes_button.click()
         assert window.status_label.text().startswith("The model is unsure")
         # Painting the sliver into its neighbour removes its note; the model's own note stays.
-        assert s.relabel(sliver, 0, "Paint")
+        assert window.seg_panel.absorb_button.isVisibleTo(window)
+        labels_before = s.seg.labels.copy()
+        window.seg_panel.absorb_button.click()
+        assert s.undo_stack.undoText() == "Paint small pieces into their neighbours"
+        assert np.all(s.seg.labels[sliver] == 0)  # the panel it was cut out of, all around it
+        others = np.setdiff1d(np.arange(len(labels_before)), sliver)
+        np.testing.assert_array_equal(s.seg.labels[others], labels_before[others])
         assert window.seg_notes_button.text() == "⚠ 1 note on the segmentation"
         assert "sleeve_cuff_left_back" not in window.seg_panel.warnings.text()
+        assert not window.seg_panel.absorb_button.isVisibleTo(window)
+        s.undo_stack.undo()  # one step gives the sliver back
+        np.testing.assert_array_equal(s.seg.labels, labels_before)
+        assert window.seg_notes_button.text() == "⚠ 2 notes on the segmentation"
     finally:
         while s.undo_stack.canUndo():
             s.undo_stack.undo()
