@@ -317,6 +317,8 @@ class Histogram(QtWidgets.QWidget):
 
 
 class MetricsPanel(QtWidgets.QGroupBox):
+    seam_selected = QtCore.Signal(str, str)  # PSG panels of a seam report row's sides A and B
+
     def __init__(self, parent=None):
         super().__init__("", parent)
         layout = QtWidgets.QHBoxLayout(self)
@@ -331,6 +333,8 @@ class MetricsPanel(QtWidgets.QGroupBox):
             "rows of segments you edited (split, merged, kind, moved corners) are marked ✎"
         )
         self.seams.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
+        self.seams.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectRows)
+        self.seams.cellClicked.connect(self._seam_clicked)
         self.seams.verticalHeader().setVisible(False)
         self.tabs = QtWidgets.QTabWidget()
         self.tabs.addTab(self.table, "Panels")
@@ -363,6 +367,12 @@ class MetricsPanel(QtWidgets.QGroupBox):
 
     def set_capability(self, reason: str | None) -> None:
         _unavailable(self.note, reason)
+
+    def _seam_clicked(self, row: int, _column: int) -> None:
+        item = self.seams.item(row, 0)
+        sides = item.data(QtCore.Qt.UserRole) if item is not None else None
+        if sides:
+            self.seam_selected.emit(*sides)
 
     def set_seams(self, seams: list[dict], edited=(), moved=()) -> None:
         """The seam report: every sewn pair with both lengths, the ease and the mismatch, the worst first.
@@ -418,6 +428,7 @@ class MetricsPanel(QtWidgets.QGroupBox):
                     font = item.font()
                     font.setBold(True)
                     item.setFont(font)
+                item.setData(QtCore.Qt.UserRole, (a[0] if a else "", b[0] if b else ""))
                 self.seams.setItem(i, j, item)
         self.seams.resizeColumnsToContents()
         index = self.tabs.indexOf(self.seams)

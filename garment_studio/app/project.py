@@ -56,6 +56,8 @@ class ProjectState:
     # {(PSG panel, garment vertex): (u, v) mm}.
     psg_edits: tuple[dict, ...] = ()
     pins: dict = field(default_factory=dict)
+    # The model's notes on the labels ("unsure of the garment type ..."), shown again on reopening.
+    segmentation_notes: tuple[str, ...] = ()
 
 
 def save_project(path, state: ProjectState) -> None:
@@ -79,6 +81,7 @@ def save_project(path, state: ProjectState) -> None:
         "panels": sorted(state.uvs),
         "pattern_edits": [dict(e) for e in state.psg_edits],
         "pins": pattern_edits.pins_to_json(state.pins),
+        "segmentation_notes": [str(n) for n in state.segmentation_notes],
     }
     arrays = {}
     if state.labels is not None:
@@ -149,6 +152,9 @@ def load_project(path) -> ProjectState:
         settings = FlattenSettings.from_json(meta.get("flatten", {}))
         psg_edits = tuple(pattern_edits.check_edits(meta.get("pattern_edits")))
         pins = pattern_edits.pins_from_json(meta.get("pins"))
+        notes = meta.get("segmentation_notes") or []
+        if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+            raise ValueError(f"the segmentation notes must be a list of text, got {notes!r}")
     except (ValueError, KeyError, TypeError) as exc:
         raise ProjectError(f"{path}: {exc}") from None
     return ProjectState(
@@ -165,4 +171,5 @@ def load_project(path) -> ProjectState:
         panels=geometry,
         psg_edits=psg_edits,
         pins=pins,
+        segmentation_notes=tuple(notes),
     )

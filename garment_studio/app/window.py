@@ -222,6 +222,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.qa_panel.radius_changed.connect(lambda r: setattr(self.view3d, "brush_radius", r))
         self.qa_panel.label_changed.connect(self._on_brush_label)
         self.qa_panel.problem_selected.connect(self._on_problem_selected)
+        self.metrics_panel.seam_selected.connect(self._on_seam_selected)
         self.flat_panel.settings_changed.connect(self._on_settings_changed)
         self.flat_panel.flatten_requested.connect(lambda: self.run_flatten(debounce=False))
 
@@ -403,7 +404,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.session.set_edits(state.psg_edits, state.pins)
         if state.labels is not None:
             seg = core.Segmentation(
-                np.asarray(state.labels), state.label_names, state.confidence, None, state.label_source
+                np.asarray(state.labels),
+                state.label_names,
+                state.confidence,
+                None,
+                state.label_source,
+                notes=state.segmentation_notes,
             )
             self.session.set_segmentation(seg, undoable=False)
         self.session.garment_type = state.garment_type
@@ -437,6 +443,7 @@ class MainWindow(QtWidgets.QMainWindow):
             else {n: (o.vertex_map, o.faces, o.face_map, o.loops) for n, o in frame.outlines.items()},
             psg_edits=s.psg_edits,
             pins=dict(s.pins),
+            segmentation_notes=() if s.seg is None else s.seg.notes,
         )
 
     def save(self) -> bool:
@@ -895,6 +902,14 @@ class MainWindow(QtWidgets.QMainWindow):
         faces = core.problem_faces(text, s.garment, s.seg, s.psg)
         s.select_faces(faces)
         self.status(f"{len(faces)} faces concern: {text}")
+
+    def _on_seam_selected(self, panel_a: str, panel_b: str) -> None:
+        """A seam report row was clicked: select its side A's piece in both views."""
+        by_psg = {p: n for n, p in core.psg_panel_names(self.session.psg, self.outlines).items()}
+        name = by_psg.get(panel_a)
+        if name is not None:
+            self.session.select_panel(name)
+            self.status(f"Seam between {panel_a} and {panel_b}: {panel_a} selected")
 
     def _on_selection_changed(self, name) -> None:
         seg = self.session.seg

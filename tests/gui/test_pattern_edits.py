@@ -237,8 +237,16 @@ def test_seam_report_marks_the_seams_of_edited_pieces(edit_window, qtbot, screen
     # The worst seam first, each mismatch signed in mm.
     off = [abs(float(r[5])) for r in rows]
     assert off == sorted(off, reverse=True)
+    # Clicking a row selects its side A's piece in both views.
+    from garment_studio.app import core_bridge as core
+
+    w.metrics_panel.seams.cellClicked.emit(0, 0)
+    side_a = rows[0][0].removeprefix("✎ ").split(" / ")[0]
+    assert core.psg_panel_names(s.psg, w.outlines)[s.selected_panel] == side_a
+    assert w.canvas.selected == s.selected_panel
     w.metrics_panel.tabs.setCurrentWidget(w.metrics_panel.seams)
     w.save_screenshot(screenshots / "seam_report_after_split.png")
+    s.select_panel(None)
     w.metrics_panel.tabs.setCurrentIndex(0)
     s.undo_stack.undo()
     w.wait_idle(60)

@@ -102,3 +102,20 @@ def test_damaged_edits_are_a_project_error(tmp_path, field, value):
     _zip(path, meta, npz)
     with pytest.raises(ProjectError):
         load_project(path)
+
+
+def test_segmentation_notes_round_trip_and_bad_notes_are_a_project_error(tmp_path):
+    notes = ("unsure of the garment type (tshirt 55 %, dress 40 %): choose the type if this is wrong",)
+    path = tmp_path / "n.gsproj"
+    save_project(path, ProjectState(mesh_path=str(MESH), segmentation_notes=notes))
+    assert load_project(path).segmentation_notes == notes
+    with zipfile.ZipFile(path) as z:
+        meta = json.loads(z.read("project.json"))
+        data = z.read("arrays.npz")
+    meta.pop("segmentation_notes")  # a project from before the notes
+    _zip(path, meta, data)
+    assert load_project(path).segmentation_notes == ()
+    meta["segmentation_notes"] = [3]
+    _zip(path, meta, data)
+    with pytest.raises(ProjectError, match="segmentation notes"):
+        load_project(path)

@@ -50,3 +50,10 @@ def test_edited_segments_and_moved_corners_are_marked(panel):
     assert "edited: front / hem.1, back / hem.2" in hem[6]
     assert "corner moved on band" in rows["front / waist"][6]
     assert rows["front / side"][6] == "held"  # untouched
+
+
+def test_clicking_a_row_names_its_sides(panel, qtbot):
+    panel.set_seams(SEAMS)
+    with qtbot.waitSignal(panel.seam_selected) as blocker:
+        panel.seams.cellClicked.emit(0, 3)  # the worst seam is first
+    assert blocker.args == ["front", "band"]

@@ -300,7 +300,7 @@ def test_small_pieces_are_named_as_likely_wrong(window):
     assert core.segmentation_warnings(g, file_like) == []
 
 
-def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, screenshots):
+def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, screenshots, tmp_path):
     _on_the_demo(window)
     s = window.session
     seg, sliver = _model_seg_with_a_sliver(s.garment)
@@ -333,10 +333,21 @@ def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, 
         s.undo_stack.undo()  # one step gives the sliver back
         np.testing.assert_array_equal(s.seg.labels, labels_before)
         assert window.seg_notes_button.text() == "⚠ 2 notes on the segmentation"
+        # A saved project shows the model's notes again when it is reopened.
+        assert window.wait_idle(180)
+        path = tmp_path / "notes.gsproj"
+        assert window.save_to(path)
+        with qtbot.waitSignal(window.loaded, timeout=30000):
+            window.open_path(path, ask=False)
+        assert window.wait_idle(180)
+        assert s.seg.notes == (UNSURE,)
+        assert window.seg_notes_button.text() == "⚠ 2 notes on the segmentation"
     finally:
         while s.undo_stack.canUndo():
             s.undo_stack.undo()
         assert window.wait_idle(180)
+        s.mark_clean()
+        _on_the_demo(window)
     assert s.seg.source == "file"
     assert not window.seg_notes_button.isVisibleTo(window)
     assert not window.seg_panel.warnings.isVisibleTo(window)
