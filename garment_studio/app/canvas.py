@@ -190,6 +190,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         self._layout_rect: QtCore.QRectF | None = None  # scene rect of the slots of the last layout
         self._row_width: float | None = None  # the last layout's row width (mm), kept while it fits well
         self._label_sizes: dict[str, tuple[float, float]] = {}  # name -> label (width, height) px
+        # Pieces (label names) the segmentation notes call likely stray bits: laid out last, marked.
+        self.suspect: set[str] = set()
         self._message = None
         self._psg_name: dict[str, str] = {}
         self._auto_fit = True
@@ -306,8 +308,11 @@ class PatternCanvas(QtWidgets.QGraphicsView):
 
     # ---------------------------------------------------------- layout
     def display_name(self, name: str) -> str:
-        """The name a piece is shown by: the pattern graph's (as in the metrics, seam report and menus)."""
-        return self._psg_name.get(name, name)
+        """The name a piece is shown by: the pattern graph's (as in the metrics, seam report and menus).
+
+        A piece the segmentation notes call a likely stray bit gets a warning sign before it.
+        """
+        return ("⚠ " if name in self.suspect else "") + self._psg_name.get(name, name)
 
     def _label_px(self, name: str) -> tuple[float, float]:
         """Width and height in view pixels of a panel's name label (it ignores the zoom)."""
@@ -344,6 +349,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
             return {}
         largest = max(self._slots[n][0] * self._slots[n][1] for n in names)
         small = {n for n in names if self._slots[n][0] * self._slots[n][1] < SMALL_PIECE_SHARE * largest}
+        small |= self.suspect & set(names)
         names = sorted(names, key=lambda n: n in small)  # stable: the name order within each group
         first_small = next((n for n in names if n in small), None)
         view = self.viewport().size()  # the scroll bars are always on: this is the size fit() fills
@@ -410,7 +416,10 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         fill.setData(0, name)
         fill.setZValue(0)
         label = scene.addSimpleText(self.display_name(name))
-        if self.display_name(name) != name:
+        if name in self.suspect:
+            label.setToolTip(f"{name}: may be a stray bit of a wrong segmentation (see the Segmentation notes)")
+            label.setBrush(QtGui.QColor(138, 75, 0))
+        elif self.display_name(name) != name:
             label.setToolTip(f"{self.display_name(name)} (label {name!r} in the mesh)")
         label.setFont(_label_font())
         label.setFlag(QtWidgets.QGraphicsItem.ItemIgnoresTransformations)

@@ -693,7 +693,9 @@ class MainWindow(QtWidgets.QMainWindow):
         """The model's notes and suspiciously small pieces: in the dock and behind a status-bar button."""
         s = self.session
         self.seg_warnings = core.segmentation_warnings(s.garment, s.seg)
-        self.seg_panel.set_warnings(self.seg_warnings, len(core.small_pieces(s.garment, s.seg)))
+        small = core.small_pieces(s.garment, s.seg)
+        self.seg_panel.set_warnings(self.seg_warnings, len(small))
+        self.canvas.suspect = {s.seg.names[k] for k in small}
         n = len(self.seg_warnings)
         self.seg_notes_button.setVisible(n > 0)
         self.seg_notes_button.setText(f"⚠ {n} note{'s' if n != 1 else ''} on the segmentation")

@@ -98,3 +98,22 @@ def test_fitted_pattern_keeps_its_view_size(canvas, qtbot):
     canvas.scale(3, 3)  # zoomed in: the view keeps its size too
     qtbot.wait(10)
     assert canvas.viewport().size() == size
+
+
+def test_pieces_the_notes_call_stray_are_marked_and_laid_out_last(qtbot):
+    from garment_studio.app.canvas import PatternCanvas
+
+    view = PatternCanvas()
+    qtbot.addWidget(view)
+    view.resize(520, 560)
+    view.show()
+    qtbot.waitExposed(view)
+    names = tuple(PIECES)
+    outlines = {n: _square_outline(n, i, 4 * i) for i, n in enumerate(names)}
+    view.suspect = {"sleeve_left"}  # a piece of ordinary size the segmentation notes flag
+    view.set_geometry(None, outlines, None, names)
+    view.set_frame(core.FlattenFrame(0, {n: _square(w, h) for n, (w, h) in PIECES.items()}, final=True))
+    assert view._items["sleeve_left"]["label"].text() == "⚠ sleeve_left"
+    assert view._items["sleeve_right"]["label"].text() == "sleeve_right"
+    tops = {n: _view_rect(view, items["fill"]).top() for n, items in view._items.items()}
+    assert tops["sleeve_left"] > max(tops[n] for n in ("torso_front", "torso_back", "sleeve_right"))

@@ -313,6 +313,7 @@ def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, 
         assert window.seg_notes_button.text() == "⚠ 2 notes on the segmentation"
         assert "sleeve_cuff_left_back" in window.seg_notes_button.toolTip()
         assert "The model is unsure" in window.status_label.text()
+        assert window.canvas.suspect == {"sleeve_cuff_left_back"}  # marked and laid out last if drawn
         assert window.wait_idle(180)
         window.save_screenshot(screenshots / "window_segmentation_notes.png")
         # Later messages replace the status text; the button keeps the notes in sight.
@@ -330,6 +331,7 @@ def test_notes_shown_in_dock_and_status_bar_and_follow_the_brush(window, qtbot, 
         assert window.seg_notes_button.text() == "⚠ 1 note on the segmentation"
         assert "sleeve_cuff_left_back" not in window.seg_panel.warnings.text()
         assert not window.seg_panel.absorb_button.isVisibleTo(window)
+        assert window.canvas.suspect == set()
         s.undo_stack.undo()  # one step gives the sliver back
         np.testing.assert_array_equal(s.seg.labels, labels_before)
         assert window.seg_notes_button.text() == "⚠ 2 notes on the segmentation"
