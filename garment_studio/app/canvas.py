@@ -40,26 +40,6 @@ def _path(points: np.ndarray, closed: bool, max_points: int | None = None) -> Qt
     return path
 
 
-def grain_direction_2d(vertices3d: np.ndarray, faces: np.ndarray, uv: np.ndarray, grain3d: np.ndarray) -> np.ndarray:
-    """Unit 2D direction that the 3D ``grain3d`` maps to, area-weighted over the panel's faces.
-
-    Each face's linear map J (2x3) takes its 3D edges to its UV edges; J @ grain
-    is where the warp runs in the pattern.
-    """
-    if len(faces) > 400:  # the average direction needs no more faces than this
-        faces = faces[:: int(np.ceil(len(faces) / 400))]
-    p = vertices3d[faces]
-    q = uv[faces]
-    e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (f, 3, 2)
-    u = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)  # (f, 2, 2)
-    pinv = np.linalg.pinv(e)  # (f, 2, 3)
-    d = np.einsum("fij,fjk,k->fi", u, pinv, grain3d)
-    area = 0.5 * np.linalg.norm(np.cross(e[:, :, 0], e[:, :, 1]), axis=1)
-    v = (d * area[:, None]).sum(axis=0)
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else np.array([0.0, 1.0])
-
-
 def _pack(names, slots: dict, gap: float, row_width: float, first_small=None):
     """Shelf packing of the slots in rows no wider than ``row_width``: (slot corners, width, height).
 
@@ -516,7 +496,7 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                 if self.show_axes:
                     items["extras"].extend(self._symmetry_axes(items["pname"], uv, items["local"]))
             if self.show_grain and self.garment is not None:
-                items["extras"].append(self._grain(name, uv, boundary))
+                items["extras"].append(self._grain(name, uv))
             items["all"].extend(items["extras"])
         width = items["label"].boundingRect().width()
         if self._label_below.get(name):
@@ -558,13 +538,11 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         item.setZValue(3)
         return item
 
-    def _grain(self, name: str, uv: np.ndarray, boundary):
-        outline = self.outlines[name]
-        grain3d = np.asarray(
-            boundary.grain if boundary is not None and boundary.grain is not None else self.garment.up, dtype=np.float64
-        )
-        v3 = self.garment.vertices[outline.vertex_map]
-        d = grain_direction_2d(v3, outline.faces, uv, grain3d)
+    def _grain(self, name: str, uv: np.ndarray):
+        # The solver turns every piece so that its warp runs along +v (the garment's
+        # up axis, or the template's grain); the pattern file and the exports draw
+        # the grain line there, and so does the canvas.
+        d = np.array([0.0, 1.0])
         center = uv.mean(axis=0)
         extent = float(np.ptp(uv @ d)) * 0.35
         a, b = center - extent * d, center + extent * d

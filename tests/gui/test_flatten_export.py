@@ -137,3 +137,14 @@ def test_changing_a_segment_kind_reflattens_and_undoes(flat_window, qtbot):
         s.undo_stack.undo()
     assert s.psg is old_psg
     w.wait_idle(60)
+
+
+def test_grain_lines_follow_the_pattern_warp(flat_window):
+    """The canvas draws each piece's grain line along +v, where the pattern file and the exports put it."""
+    canvas = flat_window.canvas
+    lines = [it for it in canvas.scene().items() if it.toolTip().endswith("grain line")]
+    assert lines and len(lines) == len(canvas.placed)
+    for item in lines:
+        first = item.path().elementAt(0)
+        second = item.path().elementAt(1)
+        assert abs(first.x - second.x) < 1e-6 < abs(first.y - second.y)
