@@ -32,8 +32,8 @@ PIECES = {
 }
 
 
-@pytest.fixture
-def canvas(qtbot):
+def _canvas_with_pieces(qtbot, suspect=()):
+    """A shown canvas holding PIECES' outlines (``suspect``: pieces the segmentation notes flag)."""
     from garment_studio.app.canvas import PatternCanvas
 
     view = PatternCanvas()
@@ -43,7 +43,14 @@ def canvas(qtbot):
     qtbot.waitExposed(view)
     names = tuple(PIECES)
     outlines = {n: _square_outline(n, i, 4 * i) for i, n in enumerate(names)}
+    view.suspect = set(suspect)
     view.set_geometry(None, outlines, None, names)
+    return view
+
+
+@pytest.fixture
+def canvas(qtbot):
+    view = _canvas_with_pieces(qtbot)
     # Every piece in the solver's frame around the origin: the layout alone must keep them apart.
     uvs = {n: _square(w, h, at=(-w / 2, -h / 2)) for n, (w, h) in PIECES.items()}
     view.set_frame(core.FlattenFrame(0, uvs, final=True))
@@ -101,17 +108,7 @@ def test_fitted_pattern_keeps_its_view_size(canvas, qtbot):
 
 
 def test_pieces_the_notes_call_stray_are_marked_and_laid_out_last(qtbot):
-    from garment_studio.app.canvas import PatternCanvas
-
-    view = PatternCanvas()
-    qtbot.addWidget(view)
-    view.resize(520, 560)
-    view.show()
-    qtbot.waitExposed(view)
-    names = tuple(PIECES)
-    outlines = {n: _square_outline(n, i, 4 * i) for i, n in enumerate(names)}
-    view.suspect = {"sleeve_left"}  # a piece of ordinary size the segmentation notes flag
-    view.set_geometry(None, outlines, None, names)
+    view = _canvas_with_pieces(qtbot, suspect={"sleeve_left"})  # a piece of ordinary size the notes flag
     view.set_frame(core.FlattenFrame(0, {n: _square(w, h) for n, (w, h) in PIECES.items()}, final=True))
     assert view._items["sleeve_left"]["label"].text() == "⚠ sleeve_left"
     assert view._items["sleeve_right"]["label"].text() == "sleeve_right"

@@ -7,22 +7,11 @@ import pytest
 
 
 @pytest.fixture(scope="module")
-def flat_window(window):
+def flat_window(flattened_skirt):
     """The window on the bundled skirt: small (2k faces), and it has every constraint family."""
-    from garment_studio.resources import SAMPLES
-
-    assert not window.caps["flatten"], window.caps["flatten"]
-    skirt = next(iter(sorted(SAMPLES.glob("skirt*/*_sim.obj"))))
-    window.flat_panel.live_check.setChecked(True)
-    window.open_path(skirt, ask=False)
-    assert window.wait_idle(180)
-    if window.session.frame is None or not window.session.frame.final:
-        window.run_flatten()
-        assert window.wait_idle(180)
-    assert window.session.frame is not None and window.session.frame.final, window.dialogs.log
-    psg = window.session.psg
+    psg = flattened_skirt.session.psg
     assert psg is not None and any(p.inner for p in psg.symmetric_pairs)
-    return window
+    return flattened_skirt
 
 
 def _resolve(window, qtbot, change):

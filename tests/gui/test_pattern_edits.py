@@ -10,20 +10,8 @@ from PySide6 import QtCore
 
 
 @pytest.fixture(scope="module")
-def edit_window(window):
-    """The window on the bundled skirt (small, every constraint family), flattened, live re-solves on."""
-    from garment_studio.resources import SAMPLES
-
-    assert not window.caps["flatten"], window.caps["flatten"]
-    skirt = next(iter(sorted(SAMPLES.glob("skirt*/*_sim.obj"))))
-    window.flat_panel.live_check.setChecked(True)
-    window.open_path(skirt, ask=False)
-    assert window.wait_idle(180)
-    if window.session.frame is None or not window.session.frame.final:
-        window.run_flatten()
-        assert window.wait_idle(180)
-    assert window.session.frame is not None and window.session.frame.final, window.dialogs.log
-    return window
+def edit_window(flattened_skirt):
+    return flattened_skirt
 
 
 def _largest_panel(w) -> tuple[str, str]:
