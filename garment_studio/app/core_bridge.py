@@ -9,7 +9,6 @@ instead of results.  Nothing here imports Qt.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import inspect
 from collections.abc import Generator
@@ -474,47 +473,6 @@ def pattern_graph(garment: Garment, seg: Segmentation, template=None):
     fallback = _need("garment_studio.flatten.segments", "segments_from_labels")
     psg = fallback.segments_from_labels(labelled(garment, seg))
     return psg, f"no template match ({reason}); segments and seams from the labels alone"
-
-
-def _same_segment(base, edited, ref) -> str | None:
-    """The name in ``edited`` of the segment with the vertices ``ref`` (panel, segment) has in ``base``, or None."""
-    panel, name = ref
-    try:
-        vertices = np.asarray(base.segment(panel, name).vertices)
-    except KeyError:
-        return None
-    if panel not in edited.panels:
-        return None
-    for seg in edited.panels[panel].segments:
-        if np.array_equal(np.asarray(seg.vertices), vertices):
-            return seg.name
-    return None
-
-
-def restore_symmetry_pairs(base, edited):
-    """``edited`` with the symmetry pairs of ``base`` whose two segments it has again.
-
-    A split drops the symmetry pairs naming the split segment (a half has no
-    mirror image in the template).  A later merge that gives back the
-    original segment (same vertices, whatever its name) should give back its
-    pairs too; the edit functions cannot know that, the replay of the whole
-    history against the template match can.
-    """
-    if base is None or edited is None or edited is base:
-        return edited
-    have = set(edited.symmetric_pairs)
-    pairs = []
-    for pair in base.symmetric_pairs:
-        if pair in have:
-            pairs.append(pair)
-            continue
-        a, b = _same_segment(base, edited, pair.a), _same_segment(base, edited, pair.b)
-        if a is not None and b is not None:
-            pairs.append(dataclasses.replace(pair, a=(pair.a[0], a), b=(pair.b[0], b)))
-    pairs += [p for p in edited.symmetric_pairs if p not in set(pairs)]
-    if tuple(pairs) == tuple(edited.symmetric_pairs):
-        return edited
-    return dataclasses.replace(edited, symmetric_pairs=tuple(pairs))
 
 
 def edited_segments(base, edited) -> set[tuple[str, str]]:

@@ -119,9 +119,7 @@ class Session(QtCore.QObject):
         if self.psg_base is None:
             self.psg, self.psg_notes = None, []
         else:
-            psg, self.psg_notes = pattern_edits.apply_edits(self.psg_base, self.psg_edits)
-            # A merge that gives back a split segment gives back its symmetry pairs too.
-            self.psg = core.restore_symmetry_pairs(self.psg_base, psg)
+            self.psg, self.psg_notes = pattern_edits.apply_edits(self.psg_base, self.psg_edits)
 
     def set_edits(self, psg_edits, pins) -> bool:
         """Install segment edits and pins (an undo step's state); True when the graph changed."""

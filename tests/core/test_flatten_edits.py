@@ -216,3 +216,19 @@ def test_edits_replay_and_round_trip_as_json(skirt_psg):
     assert edits.pins_from_json(json.loads(json.dumps(edits.pins_to_json(pins)))) == pins
     with pytest.raises(ValueError):
         edits.pins_from_json([{"panel": pname, "vertex": 1, "uv": [float("nan"), 0]}])
+
+
+def test_replaying_a_split_and_its_merge_gives_back_the_symmetry_pairs(skirt_psg):
+    psg = skirt_psg
+    pair = next(p for p in psg.symmetric_pairs if len(psg.segment(*p.a).vertices) > 4)
+    panel, name = pair.a
+    seg = psg.segment(panel, name)
+    split = [{"op": "split", "panel": panel, "segment": name, "vertex": int(seg.vertices[len(seg.vertices) // 2])}]
+    halves, _ = edits.apply_edits(psg, split)
+    assert pair not in halves.symmetric_pairs
+    merged, notes = edits.apply_edits(
+        psg, [*split, {"op": "merge", "panel": panel, "segments": [f"{name}.1", f"{name}.2"]}]
+    )
+    assert not notes
+    (back,) = [p for p in merged.symmetric_pairs if p.b == pair.b and p.inner == pair.inner]
+    assert np.array_equal(merged.segment(*back.a).vertices, seg.vertices)

@@ -65,7 +65,7 @@ def test_merged_segment_under_another_name_gets_its_pairs_back(skirt_match):
     """Vertices decide, not names: the pair follows the restored segment whatever the merge called it."""
     import dataclasses
 
-    from garment_studio.flatten.edits import merge_segments, split_segment
+    from garment_studio.flatten.edits import merge_segments, restore_symmetry_pairs, split_segment
 
     pair, seg = _pair_naming(skirt_match, "waistband_back", False)
     panel = pair.a[0]
@@ -80,12 +80,12 @@ def test_merged_segment_under_another_name_gets_its_pairs_back(skirt_match):
     )
     merged = merge_segments(dataclasses.replace(split, panels=renamed), panel, "h1", "h2")
     assert pair not in merged.symmetric_pairs
-    restored = core.restore_symmetry_pairs(skirt_match, merged)
+    restored = restore_symmetry_pairs(skirt_match, merged)
     (back,) = [p for p in restored.symmetric_pairs if p.b == pair.b and p.inner == pair.inner]
     assert back.a == (panel, "h1+h2")
     assert np.array_equal(restored.segment(*back.a).vertices, seg.vertices)
     # Nothing to restore: the graph itself comes back.
-    assert core.restore_symmetry_pairs(skirt_match, split) is split
+    assert restore_symmetry_pairs(skirt_match, split) is split
 
 
 def test_edited_segments_names_splits_merges_and_kind_changes(skirt_match):
