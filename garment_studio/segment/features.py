@@ -137,7 +137,11 @@ def face_pairs(garment: Garment) -> FacePairs:
     cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     dblarea = np.linalg.norm(cross, axis=1)
     fn = np.divide(cross, dblarea[:, None], out=np.zeros_like(cross), where=dblarea[:, None] > 0)
-    adj = face_adjacency(F)
+    return _face_pairs(V, F, fn, dblarea, face_adjacency(F))
+
+
+def _face_pairs(V, F, fn, dblarea, adj) -> FacePairs:
+    """:func:`face_pairs` from the normalised vertices, face normals, doubled areas and face adjacency."""
     fi = np.repeat(np.arange(len(F)), 3)
     fj = adj.reshape(-1)
     once = (fj >= 0) & (fi < fj)
@@ -280,6 +284,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     bnd_measure = np.zeros(n)
     np.add.at(bnd_measure, corner_a[rim], 0.5 * elen[rim])
     np.add.at(bnd_measure, corner_b[rim], 0.5 * elen[rim])
+    loops = major_loops(V, F)
 
     Vf = np.asfortranarray(V)
     Fi = np.asfortranarray(F.astype(np.int32))
@@ -325,7 +330,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
             np.tanh(0.05 * to_face(h_smooth))[:, None],
             np.tanh(0.01 * to_face(k_smooth))[:, None],
             log_rel_area[:, None],
-            to_face(loop_distance_features(V, F)),
+            to_face(loop_distance_features(V, F, loops)),
         ],
         axis=1,
     )
@@ -364,7 +369,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     edge = np.concatenate([edge_nb, edge_self])
 
     # Undirected pairs (each once) for the coherence loss and the graph cut.
-    cut = face_pairs(garment)
+    cut = _face_pairs(V, F, fn, dblarea, adj)
     cluster, csrc, cdst, cedge = _clusters(cen, area, cut.pairs)
 
     return FaceGraph(
@@ -381,7 +386,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
         pair_dihedral=cut.pair_dihedral,
         area=cut.area,
         scale=scale,
-        loops=major_boundary_loops(V, F),
+        loops=len(loops),
     )
 
 
@@ -400,7 +405,7 @@ def major_boundary_loops(V: np.ndarray, F: np.ndarray, share: float = 0.02) -> i
     return len(major_loops(V, F, share))
 
 
-def loop_distance_features(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+def loop_distance_features(V: np.ndarray, F: np.ndarray, loops: list[np.ndarray] | None = None) -> np.ndarray:
     """(n, 5) per-vertex distances over the surface to the garment's openings, and relative height.
 
     Columns: distance to the top centred opening (neck or waist), to the
@@ -416,14 +421,15 @@ def loop_distance_features(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     geodesic by a few percent on any reasonably isotropic mesh, independently
     of its density.  Every column is symmetric under the left/right mirror
     and unchanged by small turns about the up axis, so the training
-    augmentation leaves them alone.
+    augmentation leaves them alone.  ``loops``: :func:`major_loops` of the
+    mesh, when the caller has them already.
     """
     from scipy.sparse.csgraph import dijkstra
 
     n = len(V)
     out = np.full((n, 5), FAR)
     out[:, 4] = 0.5
-    loops = major_loops(V, F)
+    loops = major_loops(V, F) if loops is None else loops
     if not loops:
         return out
     e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
@@ -449,7 +455,7 @@ def loop_distance_features(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     out[:, 2] = distance(side)
     out[:, 3] = distance(list(range(len(loops))))
     y_top = centre[top[0], 1] if top else V[:, 1].max()
-    y_low = min(float(V[loop, 1].mean()) for loop in loops)
+    y_low = centre[:, 1].min()
     if y_top - y_low > 1e-6:
         out[:, 4] = (y_top - V[:, 1]) / (y_top - y_low)
     return out

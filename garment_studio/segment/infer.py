@@ -22,8 +22,8 @@ from garment_studio.mesh.garment import Garment
 
 # The network runs on a copy decimated to about this many faces, near the
 # densities it was trained on (1500-4000 faces, the paper's too); its
-# probabilities move to the full mesh by nearest face and the graph cut then
-# places the boundaries at full resolution.  Measured on the held-out corpus
+# probabilities are interpolated linearly onto the full mesh and the graph cut
+# then places the boundaries at full resolution.  Measured on the held-out corpus
 # garments: the same accuracy as running it on the full mesh (up to 23k faces),
 # at a fraction of the time, and memory no longer grows with the input's size.
 NETWORK_FACES = 4000

@@ -100,7 +100,7 @@ def mirror_class_map(garment: Garment, labels: np.ndarray, n_classes: int, min_a
     return out
 
 
-def class_mirror_map(samples, n_classes: int) -> np.ndarray:
+def majority_mirror_map(samples, n_classes: int) -> np.ndarray:
     """(C,) the class every class becomes in the left/right mirror image, by majority over training garments.
 
     Used at inference to average the network's output over the garment and its
@@ -235,7 +235,7 @@ def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=No
             "categories": categories,
             "category_classes": {c: sorted(classes[i] for i in v) for c, v in sorted(category_classes.items())},
             "category_loops": {c: sorted(v) for c, v in sorted(category_loops.items())},
-            "mirror_classes": [classes[k] for k in class_mirror_map(samples, len(classes))],
+            "mirror_classes": [classes[k] for k in majority_mirror_map(samples, len(classes))],
             "training": {
                 "garments": [it.name for it in items],
                 "designs": sorted({it.design for it in items}),
