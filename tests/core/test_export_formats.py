@@ -20,9 +20,10 @@ from garment_studio.export.drawing import draw_pieces
 from garment_studio.export.garmentcode import check_spec, pieces_from_spec, spec_from_pieces, to_3d
 from garment_studio.export.pdf import PAGE_SIZES_MM, pdf_full_size, pdf_tiled, tile_grid
 from garment_studio.export.piece import ExportError, place_notches, sew_line, signed_area
+from garment_studio.pattern.builtins import default_specs_root
 from garment_studio.resources import SAMPLES
 
-SPECS = Path(__file__).resolve().parents[3] / "shared" / "data" / "garmentcode-specs"
+SPECS = default_specs_root()
 SHIRT = SAMPLES / "shirt_mean" / "shirt_mean_specification.json"
 
 

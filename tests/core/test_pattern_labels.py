@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
+from garment_studio.mesh.corpus import default_corpus_root
 from garment_studio.pattern.labels import (
     OTHER,
     UnknownPanelWarning,
@@ -17,7 +17,7 @@ from garment_studio.pattern.labels import (
     label_index,
 )
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+DATA = default_corpus_root().parent  # ../shared/data
 
 
 def _spec_panel_names(paths):

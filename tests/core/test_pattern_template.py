@@ -204,12 +204,10 @@ def test_builtins_rebuild_from_their_exemplars():
 
 
 def test_builtins_cover_every_corpus_panel():
-    from pathlib import Path
-
+    from garment_studio.mesh.corpus import default_corpus_root
     from garment_studio.pattern.labels import canonical_label
 
-    data = Path(__file__).resolve().parents[3] / "shared" / "data" / "garmentcode"
-    specs = sorted(data.glob("*/*/*_specification.json"))
+    specs = sorted(default_corpus_root().glob("*/*/*_specification.json"))
     if not specs:
         pytest.skip("../shared/data/garmentcode is not present")
     have = {p.label for t in builtin_templates() for p in t.panels}
