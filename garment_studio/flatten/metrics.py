@@ -76,11 +76,17 @@ def outside_share(V3, faces, uv, tolerance: float = 0.05) -> float:
     return float(area[bad].sum() / max(area.sum(), 1e-300))
 
 
+def signed_areas(uv: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m,) signed pattern area of every face (positive: counter-clockwise, the 3D orientation)."""
+    Q = uv[faces]
+    return 0.5 * (
+        (Q[:, 1, 0] - Q[:, 0, 0]) * (Q[:, 2, 1] - Q[:, 0, 1]) - (Q[:, 1, 1] - Q[:, 0, 1]) * (Q[:, 2, 0] - Q[:, 0, 0])
+    )
+
+
 def flipped_faces(uv: np.ndarray, faces: np.ndarray) -> int:
     """Faces whose pattern orientation is reversed or collapsed (signed area <= 0)."""
-    Q = uv[faces]
-    s = (Q[:, 1, 0] - Q[:, 0, 0]) * (Q[:, 2, 1] - Q[:, 0, 1]) - (Q[:, 1, 1] - Q[:, 0, 1]) * (Q[:, 2, 0] - Q[:, 0, 0])
-    return int(np.sum(~(s > 0)))
+    return int(np.sum(~(signed_areas(uv, faces) > 0)))
 
 
 def outline_self_intersects(points: np.ndarray) -> bool:

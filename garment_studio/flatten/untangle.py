@@ -31,6 +31,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from garment_studio.flatten.metrics import signed_areas
+
 # A face whose pattern area is below this share of its 3D area counts as collapsed
 # and is repaired with the flipped ones (a sliver is no better for a cutting room).
 COLLAPSED_SHARE = 1e-3
@@ -48,14 +50,6 @@ class RepairReport:
     region_faces: int
     rings: int
     moved_mm: float  # largest vertex displacement
-
-
-def signed_areas(uv: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(m,) signed pattern area of every face (positive: counter-clockwise, the 3D orientation)."""
-    Q = uv[faces]
-    return 0.5 * (
-        (Q[:, 1, 0] - Q[:, 0, 0]) * (Q[:, 2, 1] - Q[:, 0, 1]) - (Q[:, 1, 1] - Q[:, 0, 1]) * (Q[:, 2, 0] - Q[:, 0, 0])
-    )
 
 
 def bad_faces(uv: np.ndarray, faces: np.ndarray, area3: np.ndarray) -> np.ndarray:
@@ -101,25 +95,6 @@ def _max_step(X: np.ndarray, dX: np.ndarray, faces: np.ndarray) -> float:
         for r in ((-c1 - sq) / (2 * c2), (-c1 + sq) / (2 * c2)):
             t = np.where(~lin & (disc >= 0) & (r > 0) & (r < t), r, t)
     return float(np.min(t)) if len(t) else np.inf
-
-
-def _gradients(V3: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(m, 3, 2) gradient coefficients into each face's 3D rest frame, and (m,) areas (0: degenerate)."""
-    from garment_studio.flatten.rotation_field import face_frames
-
-    Q, area = face_frames(V3, faces)
-    E = np.stack([Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]], axis=2)  # (m, 2, 2) columns q1, q2
-    det = E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0]
-    ok = (area > 0) & (np.abs(det) > 0)
-    det = np.where(ok, det, 1.0)
-    Einv = (
-        np.stack([np.stack([E[:, 1, 1], -E[:, 0, 1]], -1), np.stack([-E[:, 1, 0], E[:, 0, 0]], -1)], -2)
-        / det[:, None, None]
-    )
-    base = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
-    D = np.einsum("kj,mjd->mkd", base, Einv)
-    D[~ok] = 0.0
-    return D, np.where(ok, area, 0.0)
 
 
 def _mean_value_weights(V3: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
@@ -234,7 +209,11 @@ def repair_flips(
     fixed : (n,) bool
         Vertices that must not move (the outline, held on its lines and splines).
     """
-    D, area3 = _gradients(V3, faces)
+    from garment_studio.flatten.solver import _rest_frames
+
+    # The solver's gradient coefficients into each face's 3D rest frame (the up axis is not needed).
+    D, area3, _, ok = _rest_frames(V3, faces, np.array([0.0, 1.0, 0.0]))
+    area3 = np.where(ok, area3, 0.0)
     uv = np.asarray(uv, dtype=np.float64)
     bad = bad_faces(uv, faces, area3)
     n_bad = int(bad.sum())
