@@ -211,7 +211,13 @@ class FlattenPanel(QtWidgets.QGroupBox):
         self.toggles = {}
         for name in core.TOGGLE_NAMES:
             box = QtWidgets.QCheckBox(core.TOGGLE_LABELS[name])
-            box.setChecked(True)
+            box.setChecked(core.TOGGLE_DEFAULTS[name])
+            if name == "straighten_bent":
+                box.setToolTip(
+                    "Also hold the straight sides that the drape bends (by more than 2.5 %).\n"
+                    "Right when the template is this garment's own; where a template calls a\n"
+                    "curved side straight it pulls the piece out of shape."
+                )
             box.toggled.connect(lambda on, n=name: self._emit(self.settings.with_toggle(n, on)))
             form.addRow(box)
             self.toggles[name] = box

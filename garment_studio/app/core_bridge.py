@@ -22,13 +22,17 @@ from garment_studio.mesh.io import MESH_FORMATS, read_mesh
 from garment_studio.mesh.topology import boundary_loops, extract_panel
 
 WEIGHT_NAMES = ("w_boundary", "w_sym", "w_stretch", "w_rigid", "alpha", "beta")
-TOGGLE_NAMES = ("boundary_straight", "boundary_curves", "inner_symmetry", "seam_symmetry")
+TOGGLE_NAMES = ("boundary_straight", "boundary_curves", "inner_symmetry", "seam_symmetry", "straighten_bent")
 TOGGLE_LABELS = {
     "boundary_straight": "Boundary: straight lines",
     "boundary_curves": "Boundary: curves",
     "inner_symmetry": "Inner symmetry",
     "seam_symmetry": "Seam symmetry",
+    "straighten_bent": "Straighten lines the drape bends",
 }
+# Off by default (see garment_studio.flatten.solver.Toggles.bent): right for a template
+# that is the garment's own, wrong where a template calls a curved side straight.
+TOGGLE_DEFAULTS = {name: name != "straighten_bent" for name in TOGGLE_NAMES}
 # Paper, section 3.3: (w_boundary, w_sym, w_stretch, w_rigid) = (5, 5, 5, 1) and alpha = beta = 3 (eq. 12).
 PAPER_WEIGHTS = {"w_boundary": 5.0, "w_sym": 5.0, "w_stretch": 5.0, "w_rigid": 1.0, "alpha": 3.0, "beta": 3.0}
 WEIGHT_RANGES = {name: (0.0, 50.0) for name in WEIGHT_NAMES}
@@ -94,7 +98,7 @@ class FlattenSettings:
     """The user's flattening intent: weights and the four constraint families."""
 
     weights: tuple[tuple[str, float], ...] = tuple(PAPER_WEIGHTS.items())
-    toggles: tuple[tuple[str, bool], ...] = tuple((name, True) for name in TOGGLE_NAMES)
+    toggles: tuple[tuple[str, bool], ...] = tuple(TOGGLE_DEFAULTS.items())
 
     def __post_init__(self):
         w = dict(self.weights)
@@ -132,7 +136,7 @@ class FlattenSettings:
     @classmethod
     def from_json(cls, data: dict) -> FlattenSettings:
         w = {**PAPER_WEIGHTS, **{k: float(v) for k, v in data.get("weights", {}).items()}}
-        t = {**{k: True for k in TOGGLE_NAMES}, **{k: bool(v) for k, v in data.get("toggles", {}).items()}}
+        t = {**TOGGLE_DEFAULTS, **{k: bool(v) for k, v in data.get("toggles", {}).items()}}
         return cls(tuple((k, w[k]) for k in WEIGHT_NAMES), tuple((k, t[k]) for k in TOGGLE_NAMES))
 
 
@@ -576,7 +580,11 @@ def _weights_toggles(settings: FlattenSettings):
         beta=w["beta"],
     )
     toggles = Toggles(
-        straight=t["boundary_straight"], curve=t["boundary_curves"], inner=t["inner_symmetry"], seam=t["seam_symmetry"]
+        straight=t["boundary_straight"],
+        curve=t["boundary_curves"],
+        inner=t["inner_symmetry"],
+        seam=t["seam_symmetry"],
+        bent=t["straighten_bent"] and t["boundary_straight"],
     )
     return weights, toggles
 

@@ -28,6 +28,9 @@ def add_arguments(parser) -> None:
         "--sizes", default="11000,28000", help="face counts of the timed garments (default 11000,28000)"
     )
     parser.add_argument("--no-corpus", action="store_true", help="skip the whole-corpus ground-truth comparison")
+    parser.add_argument(
+        "--straighten-bent", action="store_true", help="hold the straight segments the drape bends too (Toggles.bent)"
+    )
     parser.add_argument("--limit", type=int, default=0, help="at most this many garments in the corpus comparison")
     parser.add_argument(
         "--template",
@@ -128,7 +131,7 @@ def _best(fn, repeat, cpu: list | None = None):
     return best, out
 
 
-def bench_garment(cg, template: str, repeat: int) -> dict:
+def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False) -> dict:
     """Timings and metrics of one corpus garment."""
     from garment_studio.flatten.solver import Toggles, Weights, prepare, run
 
@@ -138,7 +141,7 @@ def bench_garment(cg, template: str, repeat: int) -> dict:
     match = _match(garment, template, cg)
     t_match = time.perf_counter() - t0
     t_prep, system = _best(lambda: prepare(garment, match), 1)
-    on, off = Toggles(), Toggles.none()
+    on, off = Toggles(bent=straighten_bent), Toggles.none()
     cpu: list[float] = []
     t_on, step_on = _best(lambda: run(system, Weights(), on), repeat, cpu)
     t_off, step_off = _best(lambda: run(system, Weights(), off), repeat)
@@ -309,12 +312,13 @@ def run(args) -> int:
     out.append(
         f"Machine: {sys.platform}, {os.cpu_count()} CPUs, load average {load:.1f} at the start; "
         f"timings best of {args.repeat}. Template: {args.template}."
+        + (" Straight segments bent by the drape held too (--straighten-bent)." if args.straighten_bent else "")
     )
     out.append("")
     timed = []
     for cg in chosen:
         print(f"bench flatten: {cg.name} ({counts[cg.name]} faces)", file=sys.stderr)
-        timed.append(bench_garment(cg, args.template, args.repeat))
+        timed.append(bench_garment(cg, args.template, args.repeat, args.straighten_bent))
     out.append("## Speed")
     out.append("")
     out.append(
@@ -339,7 +343,7 @@ def run(args) -> int:
         garments = corpus[: args.limit] if args.limit else corpus
         for i, cg in enumerate(garments, 1):
             print(f"bench flatten: truth {i}/{len(garments)} {cg.name}", file=sys.stderr)
-            r = bench_garment(cg, args.template, 1)
+            r = bench_garment(cg, args.template, 1, args.straighten_bent)
             rows.append(r)
             ours = r["rows"]["ours, constraints on"][1]["pieces"]
             off = r["rows"]["ours, constraints off"][1]["pieces"]

@@ -31,6 +31,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-curves", action="store_true", help="no spline constraints (straight lines stay)")
     parser.add_argument("--no-seams", action="store_true", help="no seam-length constraints")
     parser.add_argument(
+        "--straighten-bent",
+        action="store_true",
+        help="hold every straight segment straight, also where the drape bends it (right when the template "
+        "is the garment's own; by default such segments are left free and reported)",
+    )
+    parser.add_argument(
         "--mirror",
         action="store_true",
         help="also make left and right pieces congruent (template mirror pairs; off by default, see the report)",
@@ -118,6 +124,7 @@ def run(args) -> int:
         inner=not args.no_symmetry,
         seam=not (args.no_symmetry or args.no_seams),
         mirror=bool(args.mirror) and not args.no_symmetry,
+        bent=bool(args.straighten_bent) and not args.no_boundary,
     )
     garment = load_garment(args)
     if garment.labels is None:

@@ -115,9 +115,20 @@ RESTART_ENERGY_SHARE = 0.5
 # seams were held whose true pattern eases them (see SEAM_LATE); with both fixed,
 # corpus panels within 1.1x libigl ARAP's truth rms / straight and curved segments
 # held (20 garments, 235 panels): 1 %: 99.6 % / 49.8 %; 1.5 %: 95.3 % / 59.9 %;
-# 2 %: 94.5 % / 66.9 %; 2.5 %: 94.5 % / 70.2 %; 3 %: 94.9 % / 72.7 %, but one line
-# bent 2.8 % (16 mm) then stays 2.6 mm off straight, above the 0.5 mm target.
+# 2 %: 94.5 % / 66.9 %; 2.5 %: 94.5 % / 70.2 %; 3 %: 94.9 % / 72.7 %.  With the line
+# refits (LINE_REFITS) every held line ends within 0.02 mm of its chord, and then
+# 5 %: 94.9 % / 81.7 %, but the D of dress_1001_001 rises to 2.4x libigl ARAP's
+# (1.8x at 2.5 %); 8 %: 91.1 % / 85.2 %, D up to 8.6x ARAP's (tshirt_4001_003's
+# collar, which the automatic template calls straight).  Toggles.bent holds them all.
 STRAIGHT_LIMIT = 0.025
+# Stage-2 iterations (shares of them) after which the held lines' directions are
+# refitted where the solve has turned them (see _refit_lines).
+# Two refits took the worst held line of the corpus (a collar that the automatic
+# template calls straight, bent 21 % by the drape, held with Toggles.bent) from
+# 12 mm (none) and 1.7 mm (one) to 0.19 mm off its chord.  A refit is skipped when
+# every held line is already within LINE_REFIT_TOL of its chord.
+LINE_REFITS = (0.5, 0.8)
+LINE_REFIT_TOL = 0.02  # mm
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
@@ -201,13 +212,21 @@ class Toggles:
     # within 1.1x of libigl ARAP's deviation: 89 % without, 67 % with), because
     # the template pairs' corners do not sit on mirrored mesh vertices.
     mirror: bool = False
+    # Hold also the straight segments that the drape bends by more than STRAIGHT_LIMIT
+    # (which are otherwise left free and reported).  Right when the template is the
+    # garment's own: on the corpus with every garment's specification as its template,
+    # all 1025 straight segments held within 0.07 mm, panels within 1.1x libigl ARAP's
+    # truth deviation 97.4 % as without, mean truth rms 6.8 mm instead of 8.2.  Wrong
+    # where a template calls a curved side straight: with the automatically chosen
+    # built-in templates 86 % of panels instead of 94.5 %.  Off by default.
+    bent: bool = False
 
     def as_dict(self) -> dict:
-        return {k: bool(getattr(self, k)) for k in ("straight", "curve", "inner", "seam", "mirror")}
+        return {k: bool(getattr(self, k)) for k in ("straight", "curve", "inner", "seam", "mirror", "bent")}
 
     @classmethod
     def none(cls) -> Toggles:
-        return cls(False, False, False, False, False)
+        return cls(False, False, False, False, False, False)
 
 
 @dataclass(eq=False)
@@ -625,8 +644,11 @@ def _pair_nodes(system: System, entry: dict, with_control: bool):
 
 
 # ------------------------------------------------------------------- fits
-def _fit_segments(system: System, X: np.ndarray) -> dict:
-    """Chord parameters, knots and starting control points of every segment from layout ``X``."""
+def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
+    """Chord parameters, knots and starting control points of every segment from layout ``X``.
+
+    Straight segments bent by more than STRAIGHT_LIMIT are marked ``skip`` (left
+    free) unless ``hold_bent`` (see ``Toggles.bent``)."""
     fits = {}
     for p in system.panels:
         for s in p.segments:
@@ -658,12 +680,14 @@ def _fit_segments(system: System, X: np.ndarray) -> dict:
                     if bend > STRAIGHT_LIMIT * np.sqrt(L2):
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
-                        fit["skip"] = (
+                        fit["bent"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
                             f"{bend:.1f} mm ({100 * bend / np.sqrt(L2):.1f} % of its length) after flattening "
-                            "(the drape curves it, or a corner is off); it is not straightened"
+                            "(the drape curves it, or a corner is off); it is not straightened "
+                            "(straighten bent lines to hold it)"
                         )
                 fits[(p.name, s.name)] = fit
+    fits = _hold_bent(fits, hold_bent)
     # Mirrored curves share one knot vector, so their control points correspond.
     for e in system.inner_pairs + system.cross_pairs:
         (ia, sa), (ib, sb) = e["a"], e["b"]
@@ -681,6 +705,49 @@ def _fit_segments(system: System, X: np.ndarray) -> dict:
                 ff["t"] = bspline.project_parameters(pts, ff["knots"], ff["P"], ff["t"])
                 ff["P"] = bspline.fit_clamped(pts, ff["t"], ff["knots"])
     return fits
+
+
+def _hold_bent(fits: dict, hold: bool) -> dict:
+    """``fits`` with the bent straight lines (marked ``bent`` by _fit_segments) held or left free (``skip``)."""
+    out = {}
+    for key, fit in fits.items():
+        if "bent" in fit:
+            fit = {k: v for k, v in fit.items() if k != "skip"}
+            if not hold:
+                fit["skip"] = fit["bent"]
+        out[key] = fit
+    return out
+
+
+def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
+    """``fits`` with the held straight lines' normals and parameters refitted on layout ``Z``
+    (None when every held line is within LINE_REFIT_TOL of its chord already).
+
+    A line row holds its vertices across the line's stage-1 direction only; as
+    stage 2 straightens a bent side its chord turns, and vertices sliding along
+    the old direction then leave the new chord (up to 1.9 mm on the corpus with
+    every straight line held).  Refits in stage 2 remove that (see LINE_REFITS).
+    """
+    out = dict(fits)
+    worst = 0.0
+    for p in system.panels:
+        for s in p.segments:
+            fit = fits[(p.name, s.name)]
+            if s.kind == "curve" or "skip" in fit or "normal" not in fit:
+                continue
+            pts = Z[p.offset + s.verts]
+            chord = pts[-1] - pts[0]
+            L2 = float(chord @ chord)
+            if L2 <= 0:
+                continue
+            nrm = np.array([-chord[1], chord[0]]) / np.sqrt(L2)
+            worst = max(worst, float(np.max(np.abs((pts - pts[0]) @ nrm))))
+            out[(p.name, s.name)] = {
+                **fit,
+                "t": np.clip((pts - pts[0]) @ chord / L2, 0, 1),
+                "normal": nrm,
+            }
+    return out if worst > LINE_REFIT_TOL else None
 
 
 def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.ndarray, pin_targets: np.ndarray):
@@ -996,7 +1063,10 @@ def _tangents(
         tm = 0.5 * (fit["t"][1:] + fit["t"][:-1])
         d = bspline.basis_matrix(fit["knots"], tm, 1) @ fit["P"]
     elif held:
-        d = np.repeat((pts[-1] - pts[0])[None], len(pts) - 1, axis=0)
+        # Along the held line: its normal is (-chord_y, chord_x) / length (see _fit_segments).
+        nrm = fit.get("normal")
+        chord = pts[-1] - pts[0] if nrm is None else np.array([nrm[1], -nrm[0]])
+        d = np.repeat(chord[None], len(pts) - 1, axis=0)
     else:
         e = np.diff((Z if Z is not None else X)[p.offset + s.verts], axis=0)
         e = e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
@@ -1677,9 +1747,11 @@ def solve(
         # Warm start: the lines, splines and axes fitted after the first solve's stage 1
         # still describe the pattern, and keeping them keeps the factorisations cached
         # per weight setting valid (a weight change refactors once, nothing else).
-        fits = system.cache["fits"]
+        # Toggles.bent only changes which bent lines are held, decided on the bends
+        # the first solve's stage 1 measured.
+        fits = _hold_bent(system.cache["fits"], toggles.bent)
     else:
-        fits = _fit_segments(system, Z)
+        fits = _fit_segments(system, Z, toggles.bent)
         # Start the control points on their fitted splines.
         for p in system.panels:
             for s in p.segments:
@@ -1708,11 +1780,27 @@ def solve(
     if seam_rows and fac2.L_rows is None and not (start is None and SEAM_LATE):
         # A warm start holds the seams the solve that made its start held.
         fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=start is not None)
+    # Cold solves only: a warm one starts from lines already straight.  A pinned solve
+    # holds its lines between the pins (see _hold_pinned_lines).
+    cold = start is None and not len(pin_ids) and toggles.straight and any_constraint
+    refit_at = {int(f * n2) for f in LINE_REFITS} if cold else set()
     for it in range(n2):
         if it == (n2 // 3 if SEAM_LATE else n2 // 2) and seam_rows and start is None:
             # Free (unconstrained) seam sides move in stage 2: measure their lengths
             # along where they are now (one refresh of the low-rank update).
             fac2.set_length_rows(system, weights, fits, toggles, Z)
+        refit = None
+        if it in refit_at:
+            # The lines' directions where stage 2 has turned them (see _refit_lines):
+            # one more factorisation; warm re-solves keep these fits.
+            refit = _refit_lines(system, fits, Z)
+        if refit is not None:
+            fits = refit
+            system.cache["fits"] = system.cache["solved_fits"] = fits
+            system.cache["fits_id"] += 1
+            fac2 = _factor(system, weights, toggles, fits, 2, system.cache["fits_id"], pin_ids)
+            if seam_rows and fac2.L_rows is None:
+                fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=True)
         J, R, T_s, rhs = _iterate(system, Z, fac2, weights, 2)
         # Seam rows are linear along fixed tangents: retarget them so the sides'
         # polyline lengths (what a pattern maker measures) agree at convergence.

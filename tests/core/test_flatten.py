@@ -10,6 +10,7 @@ from garment_studio.flatten.pattern_file import load_pattern, save_pattern
 from garment_studio.flatten.result import to_pattern
 from garment_studio.flatten.segments import segments_from_labels
 from garment_studio.flatten.solver import Toggles, Weights, prepare, run, solve
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.mesh.garment import Garment
 from garment_studio.mesh.procedural import flat_panel, tube_garment
 from garment_studio.resources import SAMPLES
@@ -278,7 +279,7 @@ def test_toggles_default_and_mirror_pairs_found_on_the_shirt_sample():
     from garment_studio.mesh.io import read_mesh
 
     t = Toggles()
-    assert t.as_dict() == {"straight": True, "curve": True, "inner": True, "seam": True, "mirror": False}
+    assert t.as_dict() == {"straight": True, "curve": True, "inner": True, "seam": True, "mirror": False, "bent": False}
     shirt = SAMPLES / "shirt_mean"
     g = read_mesh(shirt / "shirt_mean_sim.obj", labels=shirt / "shirt_mean_face_panels.txt", units="cm")
     match = segments_from_labels(g)
@@ -381,3 +382,33 @@ def test_bench_places_specification_corners_in_the_true_pattern_frame():
     dense = np.concatenate([a + np.linspace(0, 1, 40)[:, None] * (b - a) for a, b in zip(loop[:-1], loop[1:])])
     placed = _true_corners_mm(spec_cm, dense)
     assert np.allclose(placed, truth_mm, atol=1e-6)
+
+
+def _free_straight(system) -> list:
+    kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
+    return [k for k, f in system.cache["solved_fits"].items() if kinds[k] == "straight" and "skip" in f]
+
+
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+def test_straighten_bent_holds_every_straight_segment_on_its_line():
+    """By default a straight side the drape bends is left free; ``Toggles(bent=True)`` holds it,
+    and held lines end on their chord (the line normals are refitted in stage 2)."""
+    from garment_studio.pattern.psg import extract_psg
+
+    small = sorted(iter_corpus(category="tshirt"), key=lambda c: c.mesh_path.stat().st_size)
+    for cg in small[:4]:
+        g = cg.load()
+        system = prepare(g, extract_psg(g))
+        run(system)
+        if _free_straight(system):
+            break
+    else:
+        pytest.skip("no small corpus t-shirt with a bent straight segment")
+    step = run(system, toggles=Toggles(bent=True))
+    assert not _free_straight(system)
+    m = metrics.pattern_metrics(to_pattern(system, step, Weights(), Toggles(bent=True)), g)["total"]
+    assert m["straightness_max_mm"] < 0.5
+    assert m["flipped"] == 0
+    # A warm re-solve with the toggle off frees them again.
+    run(system, Weights(boundary=6.0), start=step)
+    assert _free_straight(system)

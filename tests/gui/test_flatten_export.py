@@ -38,6 +38,20 @@ def test_each_constraint_toggle_reoptimises(flat_window, qtbot, toggle, screensh
     w.wait_idle(120)
 
 
+def test_straighten_bent_lines_is_off_by_default_and_reaches_the_solver(flat_window, qtbot):
+    w = flat_window
+    box = w.flat_panel.toggles["straighten_bent"]
+    assert not box.isChecked() and not w.session.settings.toggle["straighten_bent"]
+    assert w.session.frame.pattern.toggles["bent"] is False
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        box.setChecked(True)
+    w.wait_idle(60)
+    assert w.session.settings.toggle["straighten_bent"]
+    assert w.session.frame.pattern.toggles["bent"] is True  # the pattern records what the solve used
+    box.setChecked(False)
+    w.wait_idle(120)
+
+
 def test_weight_slider_reoptimises_and_metrics_update(flat_window, qtbot, screenshots):
     w = flat_window
     row = w.flat_panel.weights["w_stretch"]
