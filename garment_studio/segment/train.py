@@ -11,7 +11,9 @@ checked).  Augmentation:
   swapped, applied to finished features (:func:`~garment_studio.segment.features.transform_graph`);
 - scale: the features are exactly unit/scale invariant (tested), so a random
   scale would change nothing and is not drawn; a garment stretched or shrunk
-  along its up axis (other proportions) is a new sample, features recomputed.
+  along its up axis, or with other proportions (a longer or shorter lower half,
+  a longer top, wider, narrower: :func:`warp_proportions`), is a new sample,
+  features recomputed.
 
 Optimiser as the paper: AdamW (lr 0.002, betas 0.99/0.999), the learning rate
 halved when the epoch training loss plateaus (min 1e-6).  The corpus has no
@@ -54,6 +56,15 @@ class TrainConfig:
     remesh_densities: tuple = (3000,)
     # Heights of extra variants relative to the garment (stretched along its up axis).
     height_scales: tuple = (0.8, 1.25)
+    # Extra variants with other proportions (see :func:`warp_proportions`): (pivot as a
+    # share of the height from the hem, scale below the pivot, scale above, width scale).
+    proportion_warps: tuple = (
+        (0.5, 1.5, 1.0, 1.0),  # longer lower half: a tunic, a maxi skirt, long trouser legs
+        (0.5, 0.7, 1.0, 1.0),  # shorter lower half: a crop top, a mini skirt
+        (0.7, 1.0, 1.35, 1.0),  # longer top: a deep yoke, a long bodice
+        (0.5, 1.0, 1.0, 1.2),  # wider
+        (0.5, 1.0, 1.0, 0.85),  # narrower
+    )
     seed: int = 0
     threads: int = 1
     model: dict = field(default_factory=dict)
@@ -147,6 +158,27 @@ def stretch_height(garment: Garment, factor: float) -> Garment:
     return garment.replace(vertices=V + np.outer((factor - 1.0) * height, up))
 
 
+def warp_proportions(garment: Garment, pivot: float, below: float, above: float, width: float = 1.0) -> Garment:
+    """The garment with other proportions, labels kept.
+
+    Heights along the up axis are scaled by ``below`` under the plane at
+    ``pivot`` (a share of the garment's height, from its lowest point) and by
+    ``above`` over it, continuously; the horizontal directions are scaled by
+    ``width`` about the centre.  A longer lower half turns a t-shirt into a
+    tunic or a knee skirt into a maxi skirt: design variation that the corpus's
+    few designs do not show.
+    """
+    up = np.asarray(garment.up, dtype=np.float64)
+    V = np.asarray(garment.vertices, dtype=np.float64)
+    centre = V.mean(axis=0)
+    h = (V - centre) @ up
+    flat = V - centre - np.outer(h, up)
+    lo, hi = float(h.min()), float(h.max())
+    h0 = lo + pivot * (hi - lo)
+    warped = h0 + np.where(h < h0, below, above) * (h - h0)
+    return garment.replace(vertices=centre + width * flat + np.outer(warped, up))
+
+
 def make_samples(garment: Garment, name: str, category: str, classes: list[str], cfg: TrainConfig):
     """The remeshed training variants of one labelled garment."""
     from garment_studio.segment.features import face_graph_features
@@ -169,6 +201,9 @@ def make_samples(garment: Garment, name: str, category: str, classes: list[str],
     # copies of the middle variant, features recomputed (they are not linear in height).
     base = variants[len(variants) // 2]
     variants += [stretch_height(base, k) for k in cfg.height_scales]
+    # The warps take turns over the density variants, so each density sees some.
+    sources = variants[: max(1, len(variants) - len(cfg.height_scales))]
+    variants += [warp_proportions(sources[i % len(sources)], *w) for i, w in enumerate(cfg.proportion_warps)]
     return [Sample(name, category, face_graph_features(v), np.asarray(v.labels), mirror) for v in variants]
 
 

@@ -121,8 +121,28 @@ def test_height_stretch_augmentation():
     longer = stretch_height(g, 1.25)
     assert np.allclose(np.ptp(longer.vertices, axis=0), np.ptp(g.vertices, axis=0) * [1.0, 1.25, 1.0])
     assert (longer.labels == g.labels).all()
-    cfg = TrainConfig(densities=(1500,), remesh_densities=(), height_scales=(0.8, 1.25))
+    cfg = TrainConfig(densities=(1500,), remesh_densities=(), height_scales=(0.8, 1.25), proportion_warps=())
     samples = make_samples(g, "skirt_2002_001", "skirt", canonical_labels(), cfg)
     assert len(samples) == 3
     heights = [np.ptp(s.graph.node[:, 1]) for s in samples]  # normalised centroid height
     assert heights[1] < heights[0] < heights[2]
+
+
+def test_proportion_warp_augmentation():
+    """A warp lengthens the part below its pivot only, continuously, and scales the width."""
+    from garment_studio.mesh.io import read_mesh
+    from garment_studio.resources import SAMPLES
+    from garment_studio.segment.train import warp_proportions
+
+    folder = SAMPLES / "skirt_2002_001"
+    g = read_mesh(folder / "skirt_2002_001_sim.obj", labels=folder / "skirt_2002_001_face_panels.txt")
+    y = g.vertices[:, 1]
+    pivot = y.min() + 0.5 * np.ptp(y)
+    w = warp_proportions(g, 0.5, 1.5, 1.0, width=1.2)
+    y2 = w.vertices[:, 1]
+    above = y > pivot
+    # Above the pivot heights keep their distances; below they grow by 1.5.
+    assert np.allclose(y2[above] - y2[above].max(), y[above] - y[above].max())
+    assert np.isclose(np.ptp(y2[~above]), 1.5 * np.ptp(y[~above]))
+    assert np.isclose(np.ptp(w.vertices[:, 0]), 1.2 * np.ptp(g.vertices[:, 0]))
+    assert (w.labels == g.labels).all() and (w.faces == g.faces).all()
