@@ -358,11 +358,13 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
             groups.setdefault((a[0], b[0], inner), []).append((a, b))
     symmetry = []
     for (pa_name, pb_name, inner), pairs in groups.items():
-        A, B = [], []
+        A, B, A_held, B_held = [], [], [], []
         for a, b in pairs:
             sa, sb = by_name[a[0]].segment(a[1]), by_name[b[0]].segment(b[1])
             A.append(_segment_keys(sa, sb)(by_name[a[0]].vertices))
             B.append(_segment_keys(sb, sa)(by_name[b[0]].vertices))
+            A_held.append(_segment_keys(sa, sb, held_only=True)(by_name[a[0]].vertices))
+            B_held.append(_segment_keys(sb, sa, held_only=True)(by_name[b[0]].vertices))
         # Mirrored segments run opposite ways or not: pick each pair's order that fits the joint reflection.
         rev = [False] * len(B)
         for _ in range(2):
@@ -379,7 +381,10 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         # The residual of the pairs the flattening enforced, on their own: a group
         # often mixes held pairs with ones the drape contradicts (left free).
         held_res = (
-            mirror_residual(np.concatenate([A[i] for i in held]), np.concatenate([Bo[i] for i in held]))
+            mirror_residual(
+                np.concatenate([A_held[i] for i in held]),
+                np.concatenate([B_held[i][::-1] if rev[i] else B_held[i] for i in held]),
+            )
             if held
             else 0.0
         )
@@ -434,9 +439,19 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
     return {"pieces": pieces, "seams": seams, "symmetry": symmetry, "total": total}
 
 
-def _segment_keys(s, other):
-    """Key nodes of a segment: its control points when both sides are like curves, else its ends."""
-    if s.kind == other.kind == "curve" and len(s.control_points) == len(other.control_points):
+def _segment_keys(s, other, held_only: bool = False):
+    """Key nodes of a segment: its control points when both sides are like curves, else its ends.
+
+    ``held_only``: the control points only where both curves were held as splines
+    (``constrained``); the flattening mirrors only the ends of a curve it left free,
+    whose control points are then just a fit to the outline.
+    """
+    held = getattr(s, "constrained", True) and getattr(other, "constrained", True)
+    if (
+        s.kind == other.kind == "curve"
+        and len(s.control_points) == len(other.control_points)
+        and (held or not held_only)
+    ):
         return lambda X: np.asarray(s.control_points)
     return lambda X: X[s.vertices[[0, -1]]]
 

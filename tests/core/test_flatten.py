@@ -370,6 +370,47 @@ def test_enforced_symmetry_residual_counts_only_the_enforced_pairs():
     )
 
 
+def test_enforced_symmetry_of_free_curves_counts_their_ends_only():
+    # The flattening mirrors only the ends of a curve it did not hold as a spline; the
+    # control points reported for it are a fit to its outline, so they must not count.
+    import dataclasses
+
+    from garment_studio.mesh.io import read_mesh
+
+    d = SAMPLES / "shirt_mean"
+    g = read_mesh(d / "shirt_mean_sim.obj", labels=d / "shirt_mean_face_panels.txt", units="cm")
+    system = prepare(g, segments_from_labels(g))
+    step = run(system, toggles=Toggles.none())
+    pattern = to_pattern(system, step, Weights(), Toggles(mirror=True))
+    by_name = {p.name: p for p in pattern.pieces}
+    a, b, inner = next(
+        (a, b, inner)
+        for a, b, inner in pattern.symmetry
+        if by_name[a[0]].segment(a[1]).kind == by_name[b[0]].segment(b[1]).kind == "curve"
+        and len(by_name[a[0]].segment(a[1]).control_points) > 2
+    )
+
+    def one_pair(free: bool):
+        pieces = []
+        for piece in pattern.pieces:
+            segs = [
+                dataclasses.replace(sg, constrained=not free) if (piece.name, sg.name) in (tuple(a), tuple(b)) else sg
+                for sg in piece.segments
+            ]
+            pieces.append(dataclasses.replace(piece, segments=segs))
+        alone = dataclasses.replace(pattern, pieces=pieces, symmetry=((a, b, inner),))
+        return metrics.pattern_metrics(alone, g)["symmetry"][0]
+
+    held, free = one_pair(False), one_pair(True)
+    assert held["residual_mm"] == pytest.approx(free["residual_mm"])  # the outline's symmetry, control points too
+    assert held["enforced_residual_mm"] == pytest.approx(held["residual_mm"])
+    # Two segments' ends always mirror onto each other up to their length difference.
+    ends = lambda n: by_name[n[0]].vertices[by_name[n[0]].segment(n[1]).vertices[[0, -1]]]  # noqa: E731
+    gap = abs(np.linalg.norm(np.diff(ends(a), axis=0)) - np.linalg.norm(np.diff(ends(b), axis=0)))
+    assert free["enforced_residual_mm"] <= gap + 1e-6
+    assert free["enforced_residual_mm"] < held["enforced_residual_mm"]
+
+
 def test_bench_places_specification_corners_in_the_true_pattern_frame():
     # The corner-accuracy benchmark compares detected corners with the specification's
     # vertices, which the corpus's true patterns hold mirrored and shifted.
