@@ -95,7 +95,7 @@ class FlattenFrame:
 
 @dataclass(frozen=True)
 class FlattenSettings:
-    """The user's flattening intent: weights and the four constraint families."""
+    """The user's flattening intent: weights and the constraint toggles."""
 
     weights: tuple[tuple[str, float], ...] = tuple(PAPER_WEIGHTS.items())
     toggles: tuple[tuple[str, bool], ...] = tuple(TOGGLE_DEFAULTS.items())

@@ -151,11 +151,8 @@ def check_split(items) -> None:
 
 
 def stretch_height(garment: Garment, factor: float) -> Garment:
-    """The garment scaled by ``factor`` along its up axis (about its centre), labels kept."""
-    up = np.asarray(garment.up, dtype=np.float64)
-    V = np.asarray(garment.vertices, dtype=np.float64)
-    height = (V - V.mean(axis=0)) @ up
-    return garment.replace(vertices=V + np.outer((factor - 1.0) * height, up))
+    """The garment scaled by ``factor`` along its up axis, labels kept."""
+    return warp_proportions(garment, 0.5, factor, factor)
 
 
 def warp_proportions(garment: Garment, pivot: float, below: float, above: float, width: float = 1.0) -> Garment:
