@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 HELP = (
@@ -127,9 +128,16 @@ def run(args) -> int:
             material=args.material,
         )
         left_out = []
-        # A GarmentCode specification carries no cut lines, so every panel can go there.
-        if args.skip_bad_pieces and not str(args.output).lower().endswith(".json"):
-            pieces, left_out = drop_uncuttable(pieces, options)
+        if args.skip_bad_pieces:
+            # A GarmentCode specification carries no cut lines: there only an outline
+            # that crosses itself (it cannot be simulated either) leaves a panel out.
+            to_json = str(args.output).lower().endswith(".json")
+            check = (
+                dataclasses.replace(options, seam_allowance=0.0, hem_allowance=0.0, allowances=())
+                if to_json
+                else options
+            )
+            pieces, left_out = drop_uncuttable(pieces, check)
             for problem in left_out:
                 print(f"garment-studio: problem: {problem}", file=sys.stderr)
         out = export_pattern(pieces, args.output, options)

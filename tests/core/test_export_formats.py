@@ -182,6 +182,26 @@ def _one_line_error(capsys):
     return err
 
 
+@pytest.mark.parametrize("suffix", [".svg", ".json"])
+def test_skip_bad_pieces_leaves_out_a_crossed_outline_and_writes_the_rest(tmp_path, capsys, suffix):
+    pattern = _flat_pattern()
+    f = pattern.pieces[0]
+    v = f.vertices.copy()
+    v[[6, 12]] = v[[12, 6]]  # a bow tie (see below)
+    bowtie = _write_pattern(
+        tmp_path, dataclasses.replace(pattern, pieces=(dataclasses.replace(f, vertices=v), pattern.pieces[1]))
+    )
+    out = tmp_path / f"out{suffix}"
+    assert _cli(bowtie, "-o", out) == 1 and not out.exists()
+    capsys.readouterr()
+    assert _cli(bowtie, "-o", out, "--skip-bad-pieces") == 0
+    captured = capsys.readouterr()
+    assert "left out" in captured.err and f.name in captured.err
+    assert "1 left out" in captured.out
+    text = out.read_text()
+    assert pattern.pieces[1].name in text and f.name not in text
+
+
 def test_cli_bad_input_one_message_and_no_file(tmp_path, capsys):
     from garment_studio.flatten.pattern_file import Pattern
 
