@@ -449,7 +449,8 @@ def cut_polygon(
             raise ExportError(
                 f"piece {piece.name!r}: a seam allowance of {a:g} mm collapses along segment {seg.name!r} "
                 "(its allowance line folds over itself: the allowance is larger than the curve's radius "
-                "or the piece's width); use a smaller allowance"
+                "or the piece's width, or the outline zig-zags where a segmentation went wrong); use a smaller "
+                "allowance or mend the segmentation"
             )
     return cut
 
