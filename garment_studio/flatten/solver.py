@@ -644,6 +644,18 @@ def _pair_nodes(system: System, entry: dict, with_control: bool):
 
 
 # ------------------------------------------------------------------- fits
+def _chord_fit(pts: np.ndarray, start: np.ndarray, end: np.ndarray):
+    """``(t, normal)`` of points on the line from ``start`` to ``end``: each point's
+    projection on the chord (0..1, not arc length, so a line row moves vertices
+    across the line only) and the unit normal (-chord_y, chord_x) / length; None
+    when the chord has no length."""
+    chord = end - start
+    L2 = float(chord @ chord)
+    if not L2 > 0:
+        return None
+    return np.clip((pts - start) @ chord / L2, 0.0, 1.0), np.array([-chord[1], chord[0]]) / np.sqrt(L2)
+
+
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
     """Chord parameters, knots and starting control points of every segment from layout ``X``.
 
@@ -667,22 +679,18 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     )
                 fits[(p.name, s.name)] = fit
             else:
-                # Projection on the chord (not arc length): the constraint then moves
-                # vertices across the line only.
-                chord = pts[-1] - pts[0]
-                L2 = float(chord @ chord)
-                t = np.clip((pts - pts[0]) @ chord / L2, 0, 1) if L2 > 0 else bspline.chord_parameters(pts)
-                fit = {"t": t}
-                if L2 > 0:
-                    nrm = np.array([-chord[1], chord[0]]) / np.sqrt(L2)
-                    fit["normal"] = nrm
+                line = _chord_fit(pts, pts[0], pts[-1])
+                fit = {"t": bspline.chord_parameters(pts) if line is None else line[0]}
+                if line is not None:
+                    nrm = fit["normal"] = line[1]
+                    length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
-                    if bend > STRAIGHT_LIMIT * np.sqrt(L2):
+                    if bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
                         fit["bent"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
-                            f"{bend:.1f} mm ({100 * bend / np.sqrt(L2):.1f} % of its length) after flattening "
+                            f"{bend:.1f} mm ({100 * bend / length:.1f} % of its length) after flattening "
                             "(the drape curves it, or a corner is off); it is not straightened "
                             "(straighten bent lines to hold it)"
                         )
@@ -736,17 +744,12 @@ def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
             if s.kind == "curve" or "skip" in fit or "normal" not in fit:
                 continue
             pts = Z[p.offset + s.verts]
-            chord = pts[-1] - pts[0]
-            L2 = float(chord @ chord)
-            if L2 <= 0:
+            line = _chord_fit(pts, pts[0], pts[-1])
+            if line is None:
                 continue
-            nrm = np.array([-chord[1], chord[0]]) / np.sqrt(L2)
+            t, nrm = line
             worst = max(worst, float(np.max(np.abs((pts - pts[0]) @ nrm))))
-            out[(p.name, s.name)] = {
-                **fit,
-                "t": np.clip((pts - pts[0]) @ chord / L2, 0, 1),
-                "normal": nrm,
-            }
+            out[(p.name, s.name)] = {**fit, "t": t, "normal": nrm}
     return out if worst > LINE_REFIT_TOL else None
 
 
@@ -770,12 +773,10 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             a, b = p.offset + int(s.verts[0]), p.offset + int(s.verts[-1])
             if s.kind != "straight" or a not in target or b not in target or len(s.verts) < 3:
                 continue
-            chord = target[b] - target[a]
-            L2 = float(chord @ chord)
-            if not L2 > 0:
+            line = _chord_fit(Z[p.offset + s.verts], target[a], target[b])
+            if line is None:
                 continue
-            t = np.clip((Z[p.offset + s.verts] - target[a]) @ chord / L2, 0.0, 1.0)
-            normal = np.array([-chord[1], chord[0]]) / np.sqrt(L2)
+            t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}
             held.append((p.name, s.name, normal.tobytes(), t.tobytes()))
     return out, tuple(held)
@@ -1063,7 +1064,7 @@ def _tangents(
         tm = 0.5 * (fit["t"][1:] + fit["t"][:-1])
         d = bspline.basis_matrix(fit["knots"], tm, 1) @ fit["P"]
     elif held:
-        # Along the held line: its normal is (-chord_y, chord_x) / length (see _fit_segments).
+        # Along the held line: its normal is (-chord_y, chord_x) / length (see _chord_fit).
         nrm = fit.get("normal")
         chord = pts[-1] - pts[0] if nrm is None else np.array([nrm[1], -nrm[0]])
         d = np.repeat(chord[None], len(pts) - 1, axis=0)
@@ -1757,7 +1758,6 @@ def solve(
             for s in p.segments:
                 if s.kind == "curve":
                     Z[s.cp_offset : s.cp_offset + s.n_control - 2] = fits[(p.name, s.name)]["P"][1:-1]
-        system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]
         system.cache["fits"] = fits
         system.cache["fits_size"] = system.n_unknowns
         system.cache["fit_layout"] = Z.copy()
@@ -1789,11 +1789,9 @@ def solve(
             # Free (unconstrained) seam sides move in stage 2: measure their lengths
             # along where they are now (one refresh of the low-rank update).
             fac2.set_length_rows(system, weights, fits, toggles, Z)
-        refit = None
-        if it in refit_at:
-            # The lines' directions where stage 2 has turned them (see _refit_lines):
-            # one more factorisation; warm re-solves keep these fits.
-            refit = _refit_lines(system, fits, Z)
+        # The lines' directions where stage 2 has turned them (see _refit_lines):
+        # one more factorisation; warm re-solves keep these fits.
+        refit = _refit_lines(system, fits, Z) if it in refit_at else None
         if refit is not None:
             fits = refit
             system.cache["fits"] = system.cache["solved_fits"] = fits

@@ -436,15 +436,15 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
     and held lines end on their chord (the line normals are refitted in stage 2)."""
     from garment_studio.pattern.psg import extract_psg
 
-    small = sorted(iter_corpus(category="tshirt"), key=lambda c: c.mesh_path.stat().st_size)
-    for cg in small[:4]:
+    # Smallest first; every t-shirt is tried so a growing corpus cannot make it skip.
+    for cg in sorted(iter_corpus(category="tshirt"), key=lambda c: c.mesh_path.stat().st_size):
         g = cg.load()
         system = prepare(g, extract_psg(g))
         run(system)
         if _free_straight(system):
             break
     else:
-        pytest.skip("no small corpus t-shirt with a bent straight segment")
+        pytest.skip("no corpus t-shirt with a bent straight segment")
     step = run(system, toggles=Toggles(bent=True))
     assert not _free_straight(system)
     m = metrics.pattern_metrics(to_pattern(system, step, Weights(), Toggles(bent=True)), g)["total"]
