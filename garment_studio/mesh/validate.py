@@ -57,6 +57,31 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float):
     return vertices[first[order]], new_index[group][faces], n - n_groups
 
 
+def orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Faces wound consistently across shared edges: (faces, (m,) bool flipped).
+
+    Each edge-connected patch keeps the winding of most of its faces, so a mesh
+    that is already consistent comes back unchanged; a flipped face keeps its
+    first corner and swaps the other two.
+    """
+    import igl
+
+    faces = np.asarray(faces, dtype=np.int64)
+    oriented, patch = igl.bfs_orient(faces)
+    # A face kept its winding if the BFS result contains its directed edge (corner 0 -> corner 1).
+    nxt = np.roll(oriented, -1, axis=1)
+    same = ((oriented == faces[:, :1]) & (nxt == faces[:, 1:2])).any(axis=1)
+    # Per patch, flip whichever side is the minority.
+    n_patch = int(patch.max()) + 1 if len(patch) else 0
+    keep_votes = np.bincount(patch, weights=same.astype(float), minlength=n_patch)
+    total = np.bincount(patch, minlength=n_patch)
+    majority_same = keep_votes >= 0.5 * total
+    flipped = same != majority_same[patch]
+    out = faces.copy()
+    out[flipped] = faces[flipped][:, [0, 2, 1]]
+    return out, flipped
+
+
 def clean_mesh(
     vertices,
     faces,
@@ -156,6 +181,15 @@ def clean_mesh(
             NonManifoldError,
             f"{n_nonmanifold} non-manifold edge(s) shared by more than two faces (first: vertices {a + 1}-{b + 1})",
         )
+    F, flipped = orient_consistently(F)
+    if flipped.any():
+        # Boundary loops, seam directions and flip checks all read the winding: an
+        # exporter's turned-over collar wound the other way (tshirt_4001_003 has 134
+        # such edges) broke its panels' outlines into stray pieces.
+        notes.append(f"turned {int(flipped.sum())} face(s) whose winding disagreed with their neighbours")
+        if corner_uvs is not None:
+            corner_uvs = np.array(corner_uvs, copy=True)
+            corner_uvs[flipped] = corner_uvs[flipped][:, [0, 2, 1]]
     n_comp, comp = connected_components(F)
     if n_comp > 1:
         sizes = np.sort(np.bincount(comp))[::-1]

@@ -52,3 +52,25 @@ def test_classify_pieces_and_closed():
     tetra = np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]])
     assert classify_panel(tetra).kind == "closed"
     assert classify_panel(np.zeros((0, 3), dtype=np.int64)).kind == "empty"
+
+
+def test_wrongly_wound_faces_are_turned_and_the_outline_closes():
+    from garment_studio.mesh.validate import clean_mesh
+
+    uv, faces = grid(6, 6)
+    V = np.column_stack([uv, np.zeros(len(uv))])
+    bad = faces.copy()
+    turned = np.zeros(len(faces), dtype=bool)
+    turned[[3, 4, 10, 40, 41]] = True  # a few faces wound the other way, as an exporter's turned-over collar
+    bad[turned] = bad[turned][:, [1, 0, 2]]
+    cleaned = clean_mesh(V, bad, corner_uvs=np.arange(len(faces) * 3, dtype=float).reshape(-1, 3, 1))
+    assert any("turned 5 face" in n for n in cleaned.notes)
+    # The faces are wound as the majority again (the first corner kept), the corner UVs follow their vertices.
+    (loop,) = boundary_loops(cleaned.faces)
+    assert len(loop) == 24
+    for f in np.flatnonzero(turned):
+        assert sorted(cleaned.faces[f]) == sorted(faces[f]) and cleaned.faces[f][0] == bad[f][0]
+        assert list(cleaned.corner_uvs[f, :, 0]) == [3 * f, 3 * f + 2, 3 * f + 1]
+    # A consistent mesh is left alone.
+    again = clean_mesh(V, faces)
+    assert not any("turned" in n for n in again.notes) and (again.faces == faces).all()
