@@ -21,11 +21,23 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 # Potts weight relative to the data term; a boundary of relative length L costs LAMBDA * L.
-LAMBDA = 0.004
+# Chosen by the pattern pieces, not the accuracy: on the network's output for the 28
+# corpus garments, LAMBDA from 0.004 to 0.064, 3 or 8 rings and CREASE_ANGLE from
+# 0.35 to no crease at all give the same mean accuracy within 0.3 points (test split,
+# garment type given: 79.3-79.6 %), but with 0.004 and 0.35 the boundaries zig-zag
+# along the folds of crumpled cuffs and waists.  `garment-studio run` on all 28
+# garments with the model's labels: 38 of 231 pieces could not be cut (a 10 mm
+# allowance folds along the zig-zags, or the outline crosses itself); with 0.016 and
+# 1.0 (and the winding repair of mesh.validate, which alone saved 4 of tshirt_4001_003's
+# pieces), 7 of 228.  With 0.064 fewer pieces survive (small panels are cut away).
+LAMBDA = 0.016
 # Smallest panel kept, as a share of the garment's area (cuffs and collars are 1-3 %).
 MIN_PANEL_AREA = 0.004
-# Dihedral angle (radians) at which a cut costs half as much as on flat cloth.
-CREASE_ANGLE = 0.35
+# Dihedral angle (radians) at which a cut costs half as much as on flat cloth.  Seams
+# are creased more than cloth in general (median dihedral 12 degrees on true seams,
+# 4 elsewhere), but folds are creased too and far more common: at 0.35 (20 degrees)
+# cuts followed them (see LAMBDA).
+CREASE_ANGLE = 1.0
 
 
 def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray) -> np.ndarray:

@@ -108,8 +108,10 @@ def test_one_piece_per_label():
 
 
 def test_crease_makes_cuts_cheaper():
-    w = pair_weights(np.array([1.0, 1.0]), np.array([0.0, 0.8]))
-    assert w[1] < 0.5 * w[0]
+    from garment_studio.segment.graphcut import CREASE_ANGLE
+
+    w = pair_weights(np.array([1.0, 1.0, 1.0]), np.array([0.0, CREASE_ANGLE, 2 * CREASE_ANGLE]))
+    assert np.allclose(w, [1.0, 0.5, 0.2])
 
 
 def test_tiny_spurious_panel_is_merged():
