@@ -129,6 +129,11 @@ STRAIGHT_LIMIT = 0.025
 # every held line is already within LINE_REFIT_TOL of its chord.
 LINE_REFITS = (0.5, 0.8)
 LINE_REFIT_TOL = 0.02  # mm
+# With Toggles.bent, a panel whose stretch D its held bent lines raise past this
+# multiple of its stage-1 D (stretch and rigidity only, close to libigl ARAP's) gets
+# them released again, and stage 2 goes on for WARM_ITERATIONS without them: the
+# issue's bound is D at most twice ARAP's.
+BENT_STRETCH_LIMIT = 2.0
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
@@ -725,6 +730,33 @@ def _hold_bent(fits: dict, hold: bool) -> dict:
                 fit["skip"] = fit["bent"]
         out[key] = fit
     return out
+
+
+def _panel_stretch(system: System, Z: np.ndarray) -> np.ndarray:
+    """(panels,) the stretch metric D of every panel in layout ``Z``."""
+    from garment_studio.flatten.metrics import stretch_D
+
+    return np.array([stretch_D(p.V3, p.faces, Z[p.offset : p.offset + p.n]) for p in system.panels])
+
+
+def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: np.ndarray) -> dict | None:
+    """``fits`` with the held bent lines of every panel whose stretch D they raised past
+    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel did)."""
+    out = dict(fits)
+    released = False
+    for i, p in enumerate(system.panels):
+        if not after[i] > BENT_STRETCH_LIMIT * max(before[i], 1e-3):
+            continue
+        for s in p.segments:
+            fit = fits[(p.name, s.name)]
+            if "bent" in fit and "skip" not in fit:
+                # Without "bent", _hold_bent leaves it free on warm re-solves too.
+                out[(p.name, s.name)] = {k: v for k, v in fit.items() if k != "bent"} | {
+                    "skip": f"{fit['bent'].split('; it is not straightened')[0]}; holding it straight raised the "
+                    f"panel's stretch D from {before[i]:.4f} to {after[i]:.4f}, so it is left free"
+                }
+                released = True
+    return out if released else None
 
 
 def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
@@ -1784,21 +1816,19 @@ def solve(
     # holds its lines between the pins (see _hold_pinned_lines).
     cold = start is None and not len(pin_ids) and toggles.straight and any_constraint
     refit_at = {int(f * n2) for f in LINE_REFITS} if cold else set()
-    for it in range(n2):
-        if it == (n2 // 3 if SEAM_LATE else n2 // 2) and seam_rows and start is None:
-            # Free (unconstrained) seam sides move in stage 2: measure their lengths
-            # along where they are now (one refresh of the low-rank update).
-            fac2.set_length_rows(system, weights, fits, toggles, Z)
-        # The lines' directions where stage 2 has turned them (see _refit_lines):
-        # one more factorisation; warm re-solves keep these fits.
-        refit = _refit_lines(system, fits, Z) if it in refit_at else None
-        if refit is not None:
-            fits = refit
-            system.cache["fits"] = system.cache["solved_fits"] = fits
-            system.cache["fits_id"] += 1
-            fac2 = _factor(system, weights, toggles, fits, 2, system.cache["fits_id"], pin_ids)
-            if seam_rows and fac2.L_rows is None:
-                fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=True)
+    # What the held bent lines cost is judged against the stage-1 stretch (see BENT_STRETCH_LIMIT).
+    stage1_D = _panel_stretch(system, Z) if cold and toggles.bent else None
+
+    def refactor(new_fits):
+        nonlocal fits, fac2
+        fits = new_fits
+        system.cache["fits"] = system.cache["solved_fits"] = fits
+        system.cache["fits_id"] += 1
+        fac2 = _factor(system, weights, toggles, fits, 2, system.cache["fits_id"], pin_ids)
+        if seam_rows and fac2.L_rows is None:
+            fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=True)
+
+    def step(Z):
         J, R, T_s, rhs = _iterate(system, Z, fac2, weights, 2)
         # Seam rows are linear along fixed tangents: retarget them so the sides'
         # polyline lengths (what a pattern maker measures) agree at convergence.
@@ -1809,10 +1839,31 @@ def solve(
             # The proximal term holds pins where they are (prox * Z); pull them to their targets.
             rhs[pin_ids] += fac2.user_pin_w[:, None] * (pin_targets - Z[pin_ids])
         Znew = _finite_or_previous(system, fac2.solve(rhs), Z, failed)
-        e = _energies(system, Z, J, R, T_s, weights, toggles, fac2)
-        Z = Znew
+        return Znew, _energies(system, Z, J, R, T_s, weights, toggles, fac2)
+
+    for it in range(n2):
+        if it == (n2 // 3 if SEAM_LATE else n2 // 2) and seam_rows and start is None:
+            # Free (unconstrained) seam sides move in stage 2: measure their lengths
+            # along where they are now (one refresh of the low-rank update).
+            fac2.set_length_rows(system, weights, fits, toggles, Z)
+        # The lines' directions where stage 2 has turned them (see _refit_lines):
+        # one more factorisation; warm re-solves keep these fits.
+        refit = _refit_lines(system, fits, Z) if it in refit_at else None
+        if refit is not None:
+            refactor(refit)
+        Z, e = step(Z)
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
+    released = _release_costly_bent(system, fits, stage1_D, _panel_stretch(system, Z)) if stage1_D is not None else None
+    if released is not None:
+        yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
+        refactor(released)
+        system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]
+        for it in range(WARM_ITERATIONS):
+            Z, e = step(Z)
+            if it < WARM_ITERATIONS - 1:
+                yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
+        n2 += WARM_ITERATIONS
     Z = _repair_flips(system, Z)
     system.cache["outline_problems"] = _outline_problems(system, Z)
     J = _jacobians(system, Z)

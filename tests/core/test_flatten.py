@@ -433,7 +433,9 @@ def _free_straight(system) -> list:
 @pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 def test_straighten_bent_holds_every_straight_segment_on_its_line():
     """By default a straight side the drape bends is left free; ``Toggles(bent=True)`` holds it,
-    and held lines end on their chord (the line normals are refitted in stage 2)."""
+    and held lines end on their chord (the line normals are refitted in stage 2), except on
+    panels whose stretch that would more than double (see BENT_STRETCH_LIMIT)."""
+    from garment_studio.flatten.solver import BENT_STRETCH_LIMIT, _panel_stretch
     from garment_studio.pattern.psg import extract_psg
 
     # Smallest first; every t-shirt is tried so a growing corpus cannot make it skip.
@@ -441,15 +443,29 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
         g = cg.load()
         system = prepare(g, extract_psg(g))
         run(system)
-        if _free_straight(system):
-            break
+        free = _free_straight(system)
+        if free:
+            step = run(system, toggles=Toggles(bent=True))
+            if len(_free_straight(system)) < len(free):
+                break
     else:
-        pytest.skip("no corpus t-shirt with a bent straight segment")
-    step = run(system, toggles=Toggles(bent=True))
-    assert not _free_straight(system)
+        pytest.skip("no corpus t-shirt with a bent straight segment that can be held")
+    kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
+    fits = system.cache["solved_fits"]
+    released = {k[0] for k in _free_straight(system)}
+    assert all("raised the panel's stretch" in fits[k]["skip"] for k in _free_straight(system))
+    # A panel keeps its bent lines held only where its stretch stays within the limit of stage 1's.
+    held_bent = {k[0] for k, f in fits.items() if kinds[k] == "straight" and "bent" in f and "skip" not in f}
+    assert held_bent and not held_bent & released
     m = metrics.pattern_metrics(to_pattern(system, step, Weights(), Toggles(bent=True)), g)["total"]
     assert m["straightness_max_mm"] < 0.5
     assert m["flipped"] == 0
+    names = [p.name for p in system.panels]
+    D = _panel_stretch(system, np.concatenate([step.uv, step.control]))
+    stage1 = _panel_stretch(system, system.cache["fit_layout"])
+    for name in held_bent:
+        i = names.index(name)
+        assert D[i] <= BENT_STRETCH_LIMIT * max(stage1[i], 1e-3) * 1.05
     # A warm re-solve with the toggle off frees them again.
     run(system, Weights(boundary=6.0), start=step)
-    assert _free_straight(system)
+    assert len(_free_straight(system)) == len(free)
