@@ -34,7 +34,7 @@ def add_arguments(parser) -> None:
         "--straighten-bent",
         action="store_true",
         help="hold every straight segment straight, also where the drape bends it, except on panels whose "
-        "stretch that more than doubles (right when the template is the garment's own; by default such "
+        "stretch that raises by half (right when the template is the garment's own; by default such "
         "segments are left free and reported)",
     )
     parser.add_argument(

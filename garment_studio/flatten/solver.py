@@ -119,8 +119,11 @@ RESTART_ENERGY_SHARE = 0.5
 # refits (LINE_REFITS) every held line ends within 0.02 mm of its chord, and then
 # 5 %: 94.9 % / 81.7 %, but the D of dress_1001_001 rises to 2.4x libigl ARAP's
 # (1.8x at 2.5 %); 8 %: 91.1 % / 85.2 %, D up to 8.6x ARAP's (tshirt_4001_003's
-# collar, which the automatic template calls straight).  Toggles.bent holds them all.
-STRAIGHT_LIMIT = 0.025
+# collar, which the automatic template calls straight).  With the stretch guard
+# (BENT_STRETCH_LIMIT) on lines bent past BENT_GUARD_FROM, 5 %: 94.0 % / 78.0 %,
+# mean truth rms 8.63 mm (8.75 at 2.5 % unguarded), D at most 1.77x ARAP's.
+# Toggles.bent holds them all (guarded too).
+STRAIGHT_LIMIT = 0.05
 # Stage-2 iterations (shares of them) after which the held lines' directions are
 # refitted where the solve has turned them (see _refit_lines).
 # Two refits took the worst held line of the corpus (a collar that the automatic
@@ -129,11 +132,13 @@ STRAIGHT_LIMIT = 0.025
 # every held line is already within LINE_REFIT_TOL of its chord.
 LINE_REFITS = (0.5, 0.8)
 LINE_REFIT_TOL = 0.02  # mm
-# With Toggles.bent, a panel whose stretch D its held bent lines raise past this
-# multiple of its stage-1 D (stretch and rigidity only, close to libigl ARAP's) gets
-# them released again, and stage 2 goes on for WARM_ITERATIONS without them: the
-# issue's bound is D at most twice ARAP's.
-BENT_STRETCH_LIMIT = 2.0
+# A panel whose stretch D its held straight lines bent by more than BENT_GUARD_FROM
+# raise past this multiple of its stage-1 D (stretch and rigidity only) gets those
+# lines released again, and a cold solve goes on for WARM_ITERATIONS without them.
+# The bound is the issue's (D at most twice libigl ARAP's) with a margin: stage 1 is
+# less converged than ARAP, and at 2.0 dress_1001_001's D reached 2.17x ARAP's.
+BENT_STRETCH_LIMIT = 1.5
+BENT_GUARD_FROM = 0.025
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
@@ -667,7 +672,8 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
     """Chord parameters, knots and starting control points of every segment from layout ``X``.
 
     Straight segments bent by more than STRAIGHT_LIMIT are marked ``skip`` (left
-    free) unless ``hold_bent`` (see ``Toggles.bent``)."""
+    free) unless ``hold_bent`` (see ``Toggles.bent``); those bent by more than
+    BENT_GUARD_FROM are marked ``guarded`` (see _release_costly_bent)."""
     fits = {}
     for p in system.panels:
         for s in p.segments:
@@ -692,6 +698,8 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
+                    if bend > BENT_GUARD_FROM * length:
+                        fit["guarded"] = True
                     if bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
@@ -742,8 +750,8 @@ def _panel_stretch(system: System, Z: np.ndarray) -> np.ndarray:
 
 
 def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: np.ndarray) -> dict | None:
-    """``fits`` with the held bent lines of every panel whose stretch D they raised past
-    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel did)."""
+    """``fits`` with the held ``guarded`` lines of every panel whose stretch D rose past
+    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel's did)."""
     out = dict(fits)
     released = False
     for i, p in enumerate(system.panels):
@@ -751,11 +759,12 @@ def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: 
             continue
         for s in p.segments:
             fit = fits[(p.name, s.name)]
-            if "bent" in fit and "skip" not in fit:
+            if fit.get("guarded") and "skip" not in fit:
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
-                out[(p.name, s.name)] = {k: v for k, v in fit.items() if k != "bent"} | {
-                    "skip": f"{fit['bent'].split('; it is not straightened')[0]}; holding it straight raised the "
-                    f"panel's stretch D from {before[i]:.4f} to {after[i]:.4f}, so it is left free"
+                out[(p.name, s.name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
+                    "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it; "
+                    f"holding it straight raised the panel's stretch D from {before[i]:.4f} to {after[i]:.4f}, "
+                    "so it is left free"
                 }
                 released = True
     return out if released else None
@@ -1819,7 +1828,7 @@ def solve(
     cold = start is None and not len(pin_ids) and toggles.straight and any_constraint
     refit_at = {int(f * n2) for f in LINE_REFITS} if cold else set()
     # What the held bent lines cost is judged against the stage-1 stretch (see BENT_STRETCH_LIMIT).
-    stage1_D = _panel_stretch(system, Z) if cold and toggles.bent else None
+    stage1_D = _panel_stretch(system, Z) if cold else None
 
     def refactor(new_fits):
         nonlocal fits, fac2

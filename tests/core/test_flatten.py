@@ -434,7 +434,7 @@ def _free_straight(system) -> list:
 def test_straighten_bent_holds_every_straight_segment_on_its_line():
     """By default a straight side the drape bends is left free; ``Toggles(bent=True)`` holds it,
     and held lines end on their chord (the line normals are refitted in stage 2), except on
-    panels whose stretch that would more than double (see BENT_STRETCH_LIMIT)."""
+    panels whose stretch that would raise past BENT_STRETCH_LIMIT times stage 1's."""
     from garment_studio.flatten.solver import BENT_STRETCH_LIMIT, _panel_stretch
     from garment_studio.pattern.psg import extract_psg
 
