@@ -120,8 +120,9 @@ RESTART_ENERGY_SHARE = 0.5
 # 5 %: 94.9 % / 81.7 %, but the D of dress_1001_001 rises to 2.4x libigl ARAP's
 # (1.8x at 2.5 %); 8 %: 91.1 % / 85.2 %, D up to 8.6x ARAP's (tshirt_4001_003's
 # collar, which the automatic template calls straight).  With the stretch guard
-# (BENT_STRETCH_LIMIT) on lines bent past BENT_GUARD_FROM, 5 %: 94.0 % / 78.0 %,
-# mean truth rms 8.63 mm (8.75 at 2.5 % unguarded), D at most 1.77x ARAP's.
+# (BENT_STRETCH_LIMIT) on lines bent past BENT_GUARD_FROM: 3.5 %: 94.9 % / 74.7 %,
+# mean truth rms 8.69 mm, D at most 1.89x ARAP's; 5 %: 94.0 % / 78.0 %, 8.63 mm,
+# 1.77x; 8 %: 93.2 % / 78.6 %, 8.58 mm, 1.94x (2.5 % unguarded: 8.75 mm, 1.76x).
 # Toggles.bent holds them all (guarded too).
 STRAIGHT_LIMIT = 0.05
 # Stage-2 iterations (shares of them) after which the held lines' directions are
