@@ -700,7 +700,7 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
                     if bend > BENT_GUARD_FROM * length:
-                        fit["guarded"] = True
+                        fit["guarded"] = f"by {bend:.1f} mm ({100 * bend / length:.1f} % of its length)"
                     if bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
@@ -763,9 +763,9 @@ def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: 
             if fit.get("guarded") and "skip" not in fit:
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
                 out[(p.name, s.name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
-                    "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it; "
-                    f"holding it straight raised the panel's stretch D from {before[i]:.4f} to {after[i]:.4f}, "
-                    "so it is left free"
+                    "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it "
+                    f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before[i]:.4f} "
+                    f"to {after[i]:.4f}, so it is left free"
                 }
                 released = True
     return out if released else None
