@@ -1621,6 +1621,46 @@ def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
     return Z
 
 
+def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """``Z`` with every panel whose outline overlaps itself by winding past a full turn
+    opened (see :func:`garment_studio.flatten.untangle.open_ring`), and a note for each.
+
+    A piece that overlaps itself cannot be cut; a circular flounce or tier does so
+    when the drape hides length it has (see _outline_problems).  The opened piece is
+    shortened round the ring, which its stretch D shows; its curves' control points
+    are refitted to the moved outline so they stay on their splines.
+    """
+    from garment_studio.flatten.metrics import outline_self_intersects
+    from garment_studio.flatten.untangle import RING_GAP, open_ring
+
+    notes = []
+    fits = system.cache.get("solved_fits", {})
+    for p in system.panels:
+        X = Z[p.offset + p.outer]
+        if len(X) < 3 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
+            continue
+        block = slice(p.offset, p.offset + p.n)
+        opened = open_ring(Z[block], p.faces, p.outer)
+        if opened is None or outline_self_intersects(opened[0][p.outer]):
+            continue
+        uv, span = opened
+        Z = Z.copy()
+        Z[block] = uv
+        for s in p.segments:
+            fit = fits.get((p.name, s.name), {})
+            if s.kind == "curve" and "knots" in fit and s.n_control > 2:
+                P = bspline.fit_clamped(uv[s.verts], fit["t"], fit["knots"])
+                Z[s.cp_offset : s.cp_offset + s.n_control - 2] = P[1:-1]
+        target = 2 * np.pi - RING_GAP
+        notes.append(
+            f"panel {p.name!r}: its flattened outline wound {np.degrees(span):.0f} degrees round and overlapped "
+            f"itself; it was opened to {np.degrees(target):.0f} degrees, {100 * (1 - target / span):.0f} % shorter "
+            "round the ring (a gathered edge that the sewn 3D mesh shows shorter than it is cut does this: "
+            "check the gathers against the template)"
+        )
+    return Z, notes
+
+
 def _outline_problems(system: System, Z: np.ndarray) -> list[str]:
     """A note for every panel whose flattened outline crosses itself (it cannot be cut as it is).
 
@@ -1877,7 +1917,8 @@ def solve(
                 yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         n2 += WARM_ITERATIONS
     Z = _repair_flips(system, Z)
-    system.cache["outline_problems"] = _outline_problems(system, Z)
+    Z, opened = _open_rings(system, Z)
+    system.cache["outline_problems"] = opened + _outline_problems(system, Z)
     J = _jacobians(system, Z)
     R = _closest_rotations(J)
     e = _energies(system, Z, J, R, _stretch_targets(J, R), weights, toggles, fac2)

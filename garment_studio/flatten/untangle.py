@@ -264,3 +264,66 @@ def repair_flips(
     left, out, size, used_rings = best
     moved = float(np.max(np.linalg.norm(out - uv, axis=1))) if left < n_bad else 0.0
     return out, RepairReport(n_bad, left, size, used_rings, moved)
+
+
+# A ring opened by open_ring keeps this gap (radians) between its two ends.
+RING_GAP = np.radians(5.0)
+
+
+def _circle_centre(points: np.ndarray) -> np.ndarray:
+    """Centre of the least-squares circle through ``points`` (Kasa's algebraic fit)."""
+    A = np.column_stack([2.0 * points, np.ones(len(points))])
+    b = np.sum(points**2, axis=1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return sol[:2]
+
+
+def _unwrapped_angles(uv: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """(n,) angle of every vertex about ``centre``, continuous across the mesh's edges.
+
+    Valid on a piece that does not contain ``centre`` and is simply connected: then
+    the angle has one continuous branch over it (the piece cannot wind round the
+    centre without enclosing it).
+    """
+    from scipy.sparse.csgraph import breadth_first_order
+
+    n = len(uv)
+    raw = np.arctan2(uv[:, 1] - centre[1], uv[:, 0] - centre[0])
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    graph = (graph + graph.T).tocsr()
+    angle = raw.copy()
+    seen = np.zeros(n, dtype=bool)
+    for root in range(n):
+        if seen[root]:
+            continue
+        order, parent = breadth_first_order(graph, root, directed=False)
+        seen[order] = True
+        for v in order[1:]:
+            u = parent[v]
+            # Each step turns by less than half a turn, so add the wrapped difference.
+            angle[v] = angle[u] + (raw[v] - raw[u] + np.pi) % (2 * np.pi) - np.pi
+    return angle
+
+
+def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """A flattened ring-shaped piece (a circular flounce or tier) that closes past a full
+    turn, opened to a full turn less RING_GAP: (uv, angle it spanned in radians), or None
+    when the piece does not wind round a centre by more than a turn.
+
+    Every vertex keeps its distance from the ring's centre (the least-squares circle
+    of the outline) and its angle about it is scaled by the same factor, so arcs
+    about the centre stay arcs and lines through it stay lines; the piece is
+    shortened round the ring by that factor.  The map turns no face over.
+    """
+    uv = np.asarray(uv, dtype=np.float64)
+    centre = _circle_centre(uv[outer])
+    angle = _unwrapped_angles(uv, np.asarray(faces), centre)
+    start, span = float(angle.min()), float(np.ptp(angle))
+    if span <= 2 * np.pi:
+        return None
+    target = 2 * np.pi - RING_GAP
+    new_angle = start + (angle - start) * (target / span)
+    radius = np.linalg.norm(uv - centre, axis=1)
+    out = centre + radius[:, None] * np.column_stack([np.cos(new_angle), np.sin(new_angle)])
+    return out, span

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from garment_studio.flatten import metrics
@@ -117,10 +119,11 @@ def test_a_solve_from_a_tangled_start_ends_without_flips():
     assert not system.cache["flip_problems"]
 
 
-def test_an_outline_that_closes_past_a_full_turn_is_reported():
+def test_an_outline_that_closes_past_a_full_turn_is_opened_and_reported():
     from garment_studio.flatten.result import to_pattern
+    from garment_studio.flatten.untangle import RING_GAP
 
-    notes = {}
+    results = {}
     for sweep in (330.0, 400.0):
         flat, faces = _ring_sector(sweep_deg=sweep, n_around=60, n_across=4)
         g = Garment(
@@ -133,8 +136,51 @@ def test_an_outline_that_closes_past_a_full_turn_is_reported():
         system = prepare(g)
         step = run(system, toggles=Toggles.none())
         p = system.panels[0]
-        crossed = metrics.outline_self_intersects(step.uv[p.offset + p.outer])
-        notes[sweep] = (crossed, [q for q in to_pattern(system, step).problems if "overlaps itself" in q])
-    # The draped ring is developable: it comes back as cut, a gap for 330 degrees, an overlap for 400.
-    assert notes[330.0] == (False, [])
-    assert notes[400.0][0] and len(notes[400.0][1]) == 1
+        uv = step.uv[p.offset : p.offset + p.n]
+        results[sweep] = (uv, faces, p.outer, [q for q in to_pattern(system, step).problems if "overlap" in q])
+    # The draped ring is developable: it comes back as cut with a gap for 330 degrees.
+    uv, faces, outer, notes = results[330.0]
+    assert not notes and np.allclose(
+        metrics.stretch_D(_wrap_on_cylinder(_ring_sector(330.0, n_around=60, n_across=4)[0]), faces, uv), 0, atol=1e-3
+    )
+    # At 400 degrees it would overlap itself: it is opened to a full turn less RING_GAP, flip-free, and said so.
+    uv, faces, outer, notes = results[400.0]
+    assert not metrics.outline_self_intersects(uv[outer])
+    assert metrics.flipped_faces(uv, faces) == 0
+    assert len(notes) == 1 and "opened to 355 degrees" in notes[0]
+    assert abs(int(re.search(r"wound (\d+) degrees", notes[0]).group(1)) - 400) <= 3
+    first, last = uv[0], uv[len(uv) - 5]  # the inner corners at both ends of the ring
+    centre = np.mean(uv, axis=0)  # the ring is nearly closed, so its centroid is near its centre
+    turn = np.arccos(
+        np.clip(
+            np.dot(first - centre, last - centre) / np.linalg.norm(first - centre) / np.linalg.norm(last - centre),
+            -1,
+            1,
+        )
+    )
+    assert abs(turn - RING_GAP) < np.radians(2.0)
+
+
+def test_a_ring_that_closes_past_a_full_turn_is_opened_without_folds():
+    from garment_studio.flatten.untangle import RING_GAP, open_ring
+
+    # An annular sector of 400 degrees (a circular tier whose gathered edge the drape hid), off the origin.
+    flat, faces = _ring_sector(sweep_deg=400.0, n_around=60, n_across=6)
+    centre = np.array([30.0, -10.0])
+    uv = flat + centre
+    outer = boundary_loops(faces)[0]
+    assert metrics.outline_self_intersects(uv[outer])
+    opened, span = open_ring(uv, faces, outer)
+    assert abs(np.degrees(span) - 400) < 3
+    assert not metrics.outline_self_intersects(opened[outer])
+    # Every face keeps its orientation and every vertex about its radius (about the fitted
+    # centre, a few mm off); the ring is shortened round by 355/400, and its ends are RING_GAP apart.
+    assert (np.sign(metrics.signed_areas(opened, faces)) == np.sign(metrics.signed_areas(uv, faces))).all()
+    assert np.allclose(np.linalg.norm(opened - centre, axis=1), np.linalg.norm(flat, axis=1), atol=5.0)
+    hem = np.arange(6, len(uv), 7)  # the outer edge, r = 300
+    ratio = metrics.polyline_length(opened[hem]) / metrics.polyline_length(uv[hem])
+    assert abs(ratio - (360 - np.degrees(RING_GAP)) / np.degrees(span)) < 0.01
+    ends = np.arctan2(*(opened[[0, len(uv) - 7]] - centre).T[::-1])
+    assert abs((ends[0] - ends[1]) % (2 * np.pi) - RING_GAP) < np.radians(1.0)
+    # A piece that does not wind round is left alone.
+    assert open_ring(grid(60, 6)[0] * 100, faces, outer) is None
