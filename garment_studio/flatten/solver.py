@@ -1631,7 +1631,7 @@ def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
     are refitted to the moved outline so they stay on their splines.
     """
     from garment_studio.flatten.metrics import outline_self_intersects
-    from garment_studio.flatten.untangle import RING_GAP, open_ring
+    from garment_studio.flatten.untangle import open_ring
 
     notes = []
     fits = system.cache.get("solved_fits", {})
@@ -1643,7 +1643,7 @@ def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
         opened = open_ring(Z[block], p.faces, p.outer)
         if opened is None or outline_self_intersects(opened[0][p.outer]):
             continue
-        uv, span = opened
+        uv, span, target = opened
         Z = Z.copy()
         Z[block] = uv
         for s in p.segments:
@@ -1651,7 +1651,6 @@ def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
             if s.kind == "curve" and "knots" in fit and s.n_control > 2:
                 P = bspline.fit_clamped(uv[s.verts], fit["t"], fit["knots"])
                 Z[s.cp_offset : s.cp_offset + s.n_control - 2] = P[1:-1]
-        target = 2 * np.pi - RING_GAP
         notes.append(
             f"panel {p.name!r}: its flattened outline wound {np.degrees(span):.0f} degrees round and overlapped "
             f"itself; it was opened to {np.degrees(target):.0f} degrees, {100 * (1 - target / span):.0f} % shorter "

@@ -266,8 +266,12 @@ def repair_flips(
     return out, RepairReport(n_bad, left, size, used_rings, moved)
 
 
-# A ring opened by open_ring keeps this gap (radians) between its two ends.
+# A ring opened by open_ring keeps a gap between its two ends of at least this angle
+# (radians) and at least RING_GAP_MM at its inner edge: room for a 10 mm seam
+# allowance on both ends and a cut between them (at 5 degrees, skirt_1004_001's tier
+# had 11 mm there and the export bridged the gap, leaving its inner circle uncut).
 RING_GAP = np.radians(5.0)
+RING_GAP_MM = 40.0
 
 
 def _circle_centre(points: np.ndarray) -> np.ndarray:
@@ -306,7 +310,7 @@ def _unwrapped_angles(uv: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> 
     return angle
 
 
-def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, float] | None:
+def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     """A flattened ring-shaped piece (a circular flounce or tier) that closes past a full
     turn, opened to a full turn less RING_GAP: (uv, angle it spanned in radians), or None
     when the piece does not wind round a centre by more than a turn.
@@ -322,8 +326,10 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
     start, span = float(angle.min()), float(np.ptp(angle))
     if span <= 2 * np.pi:
         return None
-    target = 2 * np.pi - RING_GAP
-    new_angle = start + (angle - start) * (target / span)
     radius = np.linalg.norm(uv - centre, axis=1)
+    target = 2 * np.pi - max(RING_GAP, RING_GAP_MM / max(float(radius.min()), 1e-9))
+    if target <= 0:
+        return None
+    new_angle = start + (angle - start) * (target / span)
     out = centre + radius[:, None] * np.column_stack([np.cos(new_angle), np.sin(new_angle)])
-    return out, span
+    return out, span, target

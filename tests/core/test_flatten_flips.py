@@ -121,7 +121,7 @@ def test_a_solve_from_a_tangled_start_ends_without_flips():
 
 def test_an_outline_that_closes_past_a_full_turn_is_opened_and_reported():
     from garment_studio.flatten.result import to_pattern
-    from garment_studio.flatten.untangle import RING_GAP
+    from garment_studio.flatten.untangle import RING_GAP_MM
 
     results = {}
     for sweep in (330.0, 400.0):
@@ -143,11 +143,12 @@ def test_an_outline_that_closes_past_a_full_turn_is_opened_and_reported():
     assert not notes and np.allclose(
         metrics.stretch_D(_wrap_on_cylinder(_ring_sector(330.0, n_around=60, n_across=4)[0]), faces, uv), 0, atol=1e-3
     )
-    # At 400 degrees it would overlap itself: it is opened to a full turn less RING_GAP, flip-free, and said so.
+    # At 400 degrees it would overlap itself: it is opened, flip-free, with room for two seam
+    # allowances between its ends (the inner radius is 150 mm), and said so.
     uv, faces, outer, notes = results[400.0]
     assert not metrics.outline_self_intersects(uv[outer])
     assert metrics.flipped_faces(uv, faces) == 0
-    assert len(notes) == 1 and "opened to 355 degrees" in notes[0]
+    assert len(notes) == 1 and re.search(r"opened to 34[45] degrees", notes[0])
     assert abs(int(re.search(r"wound (\d+) degrees", notes[0]).group(1)) - 400) <= 3
     first, last = uv[0], uv[len(uv) - 5]  # the inner corners at both ends of the ring
     centre = np.mean(uv, axis=0)  # the ring is nearly closed, so its centroid is near its centre
@@ -158,11 +159,11 @@ def test_an_outline_that_closes_past_a_full_turn_is_opened_and_reported():
             1,
         )
     )
-    assert abs(turn - RING_GAP) < np.radians(2.0)
+    assert abs(turn - RING_GAP_MM / 150.0) < np.radians(2.0)
 
 
 def test_a_ring_that_closes_past_a_full_turn_is_opened_without_folds():
-    from garment_studio.flatten.untangle import RING_GAP, open_ring
+    from garment_studio.flatten.untangle import open_ring
 
     # An annular sector of 400 degrees (a circular tier whose gathered edge the drape hid), off the origin.
     flat, faces = _ring_sector(sweep_deg=400.0, n_around=60, n_across=6)
@@ -170,17 +171,20 @@ def test_a_ring_that_closes_past_a_full_turn_is_opened_without_folds():
     uv = flat + centre
     outer = boundary_loops(faces)[0]
     assert metrics.outline_self_intersects(uv[outer])
-    opened, span = open_ring(uv, faces, outer)
+    opened, span, target = open_ring(uv, faces, outer)
     assert abs(np.degrees(span) - 400) < 3
     assert not metrics.outline_self_intersects(opened[outer])
     # Every face keeps its orientation and every vertex about its radius (about the fitted
-    # centre, a few mm off); the ring is shortened round by 355/400, and its ends are RING_GAP apart.
+    # centre, a few mm off); the ring is shortened round by target/span, and its inner ends are
+    # RING_GAP_MM apart (the inner radius is 150 mm).
     assert (np.sign(metrics.signed_areas(opened, faces)) == np.sign(metrics.signed_areas(uv, faces))).all()
     assert np.allclose(np.linalg.norm(opened - centre, axis=1), np.linalg.norm(flat, axis=1), atol=5.0)
     hem = np.arange(6, len(uv), 7)  # the outer edge, r = 300
     ratio = metrics.polyline_length(opened[hem]) / metrics.polyline_length(uv[hem])
-    assert abs(ratio - (360 - np.degrees(RING_GAP)) / np.degrees(span)) < 0.01
+    assert abs(np.degrees(target) - (360 - np.degrees(40.0 / 150.0))) < 1.0
+    assert abs(ratio - target / span) < 0.01
     ends = np.arctan2(*(opened[[0, len(uv) - 7]] - centre).T[::-1])
-    assert abs((ends[0] - ends[1]) % (2 * np.pi) - RING_GAP) < np.radians(1.0)
+    assert abs((ends[0] - ends[1]) % (2 * np.pi) - (2 * np.pi - target)) < np.radians(0.5)
+    assert np.linalg.norm(opened[0] - opened[len(uv) - 7]) > 38.0
     # A piece that does not wind round is left alone.
     assert open_ring(grid(60, 6)[0] * 100, faces, outer) is None
