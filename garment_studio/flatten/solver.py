@@ -1666,9 +1666,9 @@ def _outline_problems(system: System, Z: np.ndarray) -> list[str]:
     Seen on the corpus's circle-skirt tier (skirt_1004_001 skirt_front_0): its
     waist is gathered onto a 23 % shorter edge, the sewn 3D mesh shows the short
     length (882 mm against 1142 mm cut), and a ring that short inside closes
-    past a full turn (about 400 degrees where the true pattern has 337).  The
-    flattening cannot see the gathers; the template's ease (or a template of
-    this design) can, see MAX_EASE.
+    past a full turn (406 degrees where the true pattern has 337).  The flattening
+    cannot see the gathers; _open_rings opens such a ring, so what is left here
+    crosses itself some other way.
     """
     from garment_studio.flatten.metrics import outline_self_intersects
 
@@ -1678,8 +1678,7 @@ def _outline_problems(system: System, Z: np.ndarray) -> list[str]:
         if len(X) >= 3 and np.all(np.isfinite(X)) and outline_self_intersects(X):
             notes.append(
                 f"panel {p.name!r}: its flattened outline overlaps itself, so it cannot be cut as it is "
-                "(a flared piece whose gathered edge the sewn 3D mesh shows shorter than it is cut closes "
-                "past a full turn)"
+                "(a segmentation boundary that zig-zags, or a piece the drape folds onto itself)"
             )
     return notes
 
