@@ -148,7 +148,12 @@ MAX_EASE = 0.015
 # after stage 1 are not enforced (see _consistent_pairs).
 SYM_LIMIT = 0.005
 # A curve whose stage-1 outline is farther than this share of its length from its
-# best spline is not smoothed (see _fit_segments).
+# best spline is not smoothed (see _fit_segments).  Most of those are single cubics in
+# the template (4 control points) that the drape bends by a few mm (median 2.5).
+# Holding them pulls pieces off their true patterns: corpus, automatic templates,
+# panels within 1.1x libigl ARAP's truth deviation / segments held / mean truth rms:
+# 0.5 %: 94.0 % / 78.0 % / 8.41 mm; 1 %: 92.8 % / 83.5 % / 8.59 mm; 2 %: 92.3 % /
+# 85.9 % / 8.64 mm.
 CURVE_LIMIT = 0.005
 # E_stretch is scaled so the paper's default weight (5 against rigid 1) acts as 0.5:
 # measured on 8 corpus garments (66 panels) against their true patterns, the
