@@ -1626,9 +1626,10 @@ def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
     return Z
 
 
-def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
+def _open_rings(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.ndarray, list[str]]:
     """``Z`` with every panel whose outline overlaps itself by winding past a full turn
-    opened (see :func:`garment_studio.flatten.untangle.open_ring`), and a note for each.
+    opened (see :func:`garment_studio.flatten.untangle.open_ring`), and a note for each;
+    the panels in ``skip`` (pinned by the user, whose pins fix them) stay as they are.
 
     A piece that overlaps itself cannot be cut; a circular flounce or tier does so
     when the drape hides length it has (see _outline_problems).  The opened piece is
@@ -1640,9 +1641,9 @@ def _open_rings(system: System, Z: np.ndarray) -> tuple[np.ndarray, list[str]]:
 
     notes = []
     fits = system.cache.get("solved_fits", {})
-    for p in system.panels:
+    for i, p in enumerate(system.panels):
         X = Z[p.offset + p.outer]
-        if len(X) < 3 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
+        if i in skip or len(X) < 3 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
             continue
         block = slice(p.offset, p.offset + p.n)
         opened = open_ring(Z[block], p.faces, p.outer)
@@ -1920,7 +1921,7 @@ def solve(
                 yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         n2 += WARM_ITERATIONS
     Z = _repair_flips(system, Z)
-    Z, opened = _open_rings(system, Z)
+    Z, opened = _open_rings(system, Z, skip=set(_pinned_panels(system, pin_ids).tolist()))
     system.cache["outline_problems"] = opened + _outline_problems(system, Z)
     J = _jacobians(system, Z)
     R = _closest_rotations(J)

@@ -312,8 +312,9 @@ def _unwrapped_angles(uv: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> 
 
 def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     """A flattened ring-shaped piece (a circular flounce or tier) that closes past a full
-    turn, opened to a full turn less RING_GAP: (uv, angle it spanned in radians), or None
-    when the piece does not wind round a centre by more than a turn.
+    turn, opened to a full turn less a gap (RING_GAP, RING_GAP_MM): (uv, the angle it
+    spanned, the angle it spans now; radians), or None when the piece does not wind
+    round a centre by more than a turn.
 
     Every vertex keeps its distance from the ring's centre (the least-squares circle
     of the outline) and its angle about it is scaled by the same factor, so arcs
