@@ -756,23 +756,30 @@ def _panel_stretch(system: System, Z: np.ndarray) -> np.ndarray:
 
 
 def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: np.ndarray) -> dict | None:
-    """``fits`` with the held ``guarded`` lines of every panel whose stretch D rose past
-    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel's did)."""
+    """``fits`` with held ``guarded`` lines of every panel whose stretch D rose past
+    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel's did).
+
+    Where such a panel holds lines bent past STRAIGHT_LIMIT (Toggles.bent), only those
+    go; a second round (see solve) releases the others if the panel is still over.  On
+    the corpus t-shirts turned on warm, that second round freed one line the default
+    holds on 2 of 9 garments (the 10 warm iterations had not relaxed the piece yet).
+    """
     out = dict(fits)
     released = False
     for i, p in enumerate(system.panels):
         if not after[i] > BENT_STRETCH_LIMIT * max(before[i], 1e-3):
             continue
-        for s in p.segments:
+        held = [s for s in p.segments if fits[(p.name, s.name)].get("guarded") and "skip" not in fits[(p.name, s.name)]]
+        most_bent = [s for s in held if "bent" in fits[(p.name, s.name)]]
+        for s in most_bent or held:
             fit = fits[(p.name, s.name)]
-            if fit.get("guarded") and "skip" not in fit:
-                # Without "bent", _hold_bent leaves it free on warm re-solves too.
-                out[(p.name, s.name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
-                    "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it "
-                    f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before[i]:.4f} "
-                    f"to {after[i]:.4f}, so it is left free"
-                }
-                released = True
+            # Without "bent", _hold_bent leaves it free on warm re-solves too.
+            out[(p.name, s.name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
+                "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it "
+                f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before[i]:.4f} "
+                f"to {after[i]:.4f}, so it is left free"
+            }
+            released = True
     return out if released else None
 
 
@@ -1650,8 +1657,12 @@ def _open_rings(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.nda
         if opened is None or outline_self_intersects(opened[0][p.outer]):
             continue
         uv, span, target = opened
-        Z = Z.copy()
-        Z[block] = uv
+        flips = _flipped_count(system, Z, i)
+        trial = Z.copy()
+        trial[block] = uv
+        if _flipped_count(system, trial, i) > flips:
+            continue
+        Z = trial
         for s in p.segments:
             fit = fits.get((p.name, s.name), {})
             if s.kind == "curve" and "knots" in fit and s.n_control > 2:
@@ -1872,8 +1883,11 @@ def solve(
     # holds its lines between the pins (see _hold_pinned_lines).
     cold = start is None and not len(pin_ids) and toggles.straight and any_constraint
     refit_at = {int(f * n2) for f in LINE_REFITS} if cold else set()
-    # What the held bent lines cost is judged against the stage-1 stretch (see BENT_STRETCH_LIMIT).
-    stage1_D = _panel_stretch(system, Z) if cold else None
+    # What the held bent lines cost is judged against the stage-1 stretch (see
+    # BENT_STRETCH_LIMIT), kept for warm re-solves (turning Toggles.bent on is one).
+    if start is None:
+        system.cache["stage1_D"] = _panel_stretch(system, Z)
+    stage1_D = system.cache.get("stage1_D") if toggles.straight and any_constraint and not len(pin_ids) else None
 
     def refactor(new_fits):
         nonlocal fits, fac2
@@ -1910,8 +1924,11 @@ def solve(
         Z, e = step(Z)
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
-    released = _release_costly_bent(system, fits, stage1_D, _panel_stretch(system, Z)) if stage1_D is not None else None
-    if released is not None:
+    # At most two rounds: the lines bent past STRAIGHT_LIMIT go first (see _release_costly_bent).
+    for _ in range(2 if stage1_D is not None else 0):
+        released = _release_costly_bent(system, fits, stage1_D, _panel_stretch(system, Z))
+        if released is None:
+            break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         refactor(released)
         system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]

@@ -322,15 +322,25 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
     shortened round the ring by that factor.  The map turns no face over.
     """
     uv = np.asarray(uv, dtype=np.float64)
+    faces = np.asarray(faces)
     centre = _circle_centre(uv[outer])
-    angle = _unwrapped_angles(uv, np.asarray(faces), centre)
+    # The centre must lie outside the piece: the outline then does not wind round it.
+    # (Inside it, the angle has no continuous branch, and its span means nothing.)
+    turn = np.arctan2(*(uv[outer] - centre).T[::-1])
+    winding = np.sum((np.diff(np.r_[turn, turn[:1]]) + np.pi) % (2 * np.pi) - np.pi) / (2 * np.pi)
+    if abs(winding) > 0.5:
+        return None
+    angle = _unwrapped_angles(uv, faces, centre)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    if np.max(np.abs(angle[edges[:, 0]] - angle[edges[:, 1]])) > 0.5 * np.pi:
+        return None  # an edge passes close by the centre: not a ring round it
     start, span = float(angle.min()), float(np.ptp(angle))
     if span <= 2 * np.pi:
         return None
     radius = np.linalg.norm(uv - centre, axis=1)
     target = 2 * np.pi - max(RING_GAP, RING_GAP_MM / max(float(radius.min()), 1e-9))
-    if target <= 0:
-        return None
+    if target <= np.pi:
+        return None  # a ring so narrow inside would be more than half cut away
     new_angle = start + (angle - start) * (target / span)
     out = centre + radius[:, None] * np.column_stack([np.cos(new_angle), np.sin(new_angle)])
     return out, span, target

@@ -67,6 +67,8 @@ def orient_consistently(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     import igl
 
     faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        return faces.copy(), np.zeros(0, dtype=bool)  # (igl.bfs_orient crashes on none)
     oriented, patch = igl.bfs_orient(faces)
     # A face kept its winding if the BFS result contains its directed edge (corner 0 -> corner 1).
     nxt = np.roll(oriented, -1, axis=1)

@@ -431,41 +431,55 @@ def _free_straight(system) -> list:
 
 
 @pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
-def test_straighten_bent_holds_every_straight_segment_on_its_line():
-    """By default a straight side the drape bends is left free; ``Toggles(bent=True)`` holds it,
-    and held lines end on their chord (the line normals are refitted in stage 2), except on
-    panels whose stretch that would raise past BENT_STRETCH_LIMIT times stage 1's."""
+def _within_stretch_guard(system, step) -> bool:
+    """Every panel that holds a straight line the drape bends past BENT_GUARD_FROM keeps its
+    stretch D within BENT_STRETCH_LIMIT times its stage-1 D (a little slack for the flip repair)."""
     from garment_studio.flatten.solver import BENT_STRETCH_LIMIT, _panel_stretch
+
+    fits = system.cache["solved_fits"]
+    D = _panel_stretch(system, np.concatenate([step.uv, step.control]))
+    stage1 = system.cache["stage1_D"]
+    for i, p in enumerate(system.panels):
+        holds = any(fits[(p.name, s.name)].get("guarded") and "skip" not in fits[(p.name, s.name)] for s in p.segments)
+        if holds and D[i] > BENT_STRETCH_LIMIT * max(stage1[i], 1e-3) * 1.05:
+            return False
+    return True
+
+
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+def test_straighten_bent_holds_every_straight_segment_on_its_line():
+    """By default a straight side the drape bends by more than STRAIGHT_LIMIT is left free;
+    ``Toggles(bent=True)`` holds it (held lines end on their chord: the line normals are refitted
+    in stage 2), except on panels whose stretch would rise past BENT_STRETCH_LIMIT times stage 1's;
+    the guard also holds when the toggle is turned on in a warm re-solve, as the app does."""
     from garment_studio.pattern.psg import extract_psg
 
     # Smallest first; every t-shirt is tried so a growing corpus cannot make it skip.
     for cg in sorted(iter_corpus(category="tshirt"), key=lambda c: c.mesh_path.stat().st_size):
         g = cg.load()
         system = prepare(g, extract_psg(g))
-        run(system)
-        free = _free_straight(system)
+        default = run(system)
+        free = set(_free_straight(system))
         if free:
             step = run(system, toggles=Toggles(bent=True))
             if len(_free_straight(system)) < len(free):
                 break
     else:
         pytest.skip("no corpus t-shirt with a bent straight segment that can be held")
-    kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
     fits = system.cache["solved_fits"]
-    released = {k[0] for k in _free_straight(system)}
-    assert all("raised the panel's stretch" in fits[k]["skip"] for k in _free_straight(system))
-    # A panel keeps its bent lines held only where its stretch stays within the limit of stage 1's.
-    held_bent = {k[0] for k, f in fits.items() if kinds[k] == "straight" and "bent" in f and "skip" not in f}
-    assert held_bent and not held_bent & released
+    # Turning the toggle on frees nothing the default holds; what it leaves free, the guard released.
+    assert set(_free_straight(system)) <= free
+    assert all("raised the panel's stretch" in fits[k]["skip"] for k in free & set(_free_straight(system)))
+    assert _within_stretch_guard(system, step)
     m = metrics.pattern_metrics(to_pattern(system, step, Weights(), Toggles(bent=True)), g)["total"]
     assert m["straightness_max_mm"] < 0.5
     assert m["flipped"] == 0
-    names = [p.name for p in system.panels]
-    D = _panel_stretch(system, np.concatenate([step.uv, step.control]))
-    stage1 = _panel_stretch(system, system.cache["fit_layout"])
-    for name in held_bent:
-        i = names.index(name)
-        assert D[i] <= BENT_STRETCH_LIMIT * max(stage1[i], 1e-3) * 1.05
     # A warm re-solve with the toggle off frees them again.
     run(system, Weights(boundary=6.0), start=step)
-    assert len(_free_straight(system)) == len(free)
+    assert set(_free_straight(system)) == free
+    # Turned on in a warm re-solve of the default result (the app's path), the guard still holds.
+    system = prepare(g, extract_psg(g))
+    default = run(system)
+    warm = run(system, toggles=Toggles(bent=True), start=default)
+    assert set(_free_straight(system)) < free
+    assert _within_stretch_guard(system, warm)

@@ -186,5 +186,26 @@ def test_a_ring_that_closes_past_a_full_turn_is_opened_without_folds():
     ends = np.arctan2(*(opened[[0, len(uv) - 7]] - centre).T[::-1])
     assert abs((ends[0] - ends[1]) % (2 * np.pi) - (2 * np.pi - target)) < np.radians(0.5)
     assert np.linalg.norm(opened[0] - opened[len(uv) - 7]) > 38.0
-    # A piece that does not wind round is left alone.
-    assert open_ring(grid(60, 6)[0] * 100, faces, outer) is None
+
+
+def test_open_ring_leaves_alone_a_piece_round_its_own_centre():
+    from garment_studio.flatten.untangle import open_ring
+
+    # A sheared, noisy sheet with one outline vertex dragged (a ragged segmentation):
+    # the circle through its outline has its centre inside it, where the angle about it has
+    # no continuous branch; unchecked, its "span" came out at 363 degrees and the sheet was
+    # torn open (flipped faces 1 -> 5, longest edge 62 -> 366 mm).
+    rng = np.random.default_rng(0)
+    for _ in range(17):
+        nx, ny = rng.integers(3, 40, 2)
+        uv, faces = grid(int(nx), int(ny))
+        uv = uv * np.array([rng.uniform(50, 500), rng.uniform(50, 500)])
+        uv = uv + rng.normal(0, 0.2, uv.shape) * (uv.max(0) - uv.min(0)) / np.array([nx, ny])
+        uv[:, 0] += rng.uniform(-1, 1) * uv[:, 1] ** 2 / uv[:, 1].max()
+    outer = boundary_loops(faces)[0]
+    dragged = uv.copy()
+    dragged[outer[5]] = uv[outer[7]] + 0.5 * (uv[outer[7]] - uv[outer[6]]) + 0.02 * (uv.mean(0) - uv[outer[7]])
+    assert open_ring(dragged, faces, outer) is None
+    # Nor is a flat piece, untouched.
+    uv0, faces0 = grid(60, 6)
+    assert open_ring(uv0 * 100, faces0, boundary_loops(faces0)[0]) is None
