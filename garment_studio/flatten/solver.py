@@ -231,9 +231,9 @@ class Toggles:
     # Hold also the straight segments that the drape bends by more than STRAIGHT_LIMIT
     # (which are otherwise left free and reported), guarded as the lines bent less
     # (BENT_STRETCH_LIMIT).  Right when the template is the garment's own: on the corpus
-    # with every garment's specification as its template, 931 of 1025 straight
+    # with every garment's specification as its template, 933 of 1025 straight
     # segments held (900 without), panels within 1.1x libigl ARAP's truth deviation
-    # 97.4 % as without, mean truth rms 6.97 mm instead of 7.70, D at most 1.98x ARAP's.
+    # 97.4 % as without, mean truth rms 6.74 mm instead of 7.46, D at most 1.97x ARAP's.
     # Wrong where a template calls a curved side straight: with the automatically
     # chosen built-in templates (measured with a 2.0 guard) 88 % of panels instead of
     # 94 %, mean truth rms 11.6 mm instead of 8.6.  Off by default.
