@@ -1298,30 +1298,29 @@ class _Factor:
     def set_length_rows(self, system, weights, fits, toggles, Z, reuse: bool = False) -> None:
         """(Re)build the seam-length rows and their Woodbury factors; free segments'
         directions from layout ``Z`` (None: the stage-1 layout)."""
-        if True:
-            rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels, reuse)
-            if rows is not None and rows.shape[0] and self.Cn is not None:
-                n = system.n_unknowns
-                Ct = rows.T.toarray()  # (2n, r)
-                sol = np.empty_like(Ct)
-                for c0 in range(0, Ct.shape[1], 2):
-                    sol[:, c0 : c0 + 2] = self.lu.solve(np.ascontiguousarray(Ct[:, c0 : c0 + 2]))
-                self.U2 = sol
-                self.small_inv = np.linalg.inv(np.diag(1.0 / wl) + rows @ sol)
-                self.L_rows, self.Cx, self.Cy, self.wl = rows.tocsr(), rows[:, :n], rows[:, n:], wl
-            elif rows is not None and rows.shape[0]:
-                n = system.n_unknowns
-                Cx, Cy = rows[:, :n], rows[:, n:]
-                rhs = np.hstack([Cx.T.toarray(), Cy.T.toarray()])  # (n, 2r)
-                # Two columns at a time: SuperLU's many-column solve is far slower here.
-                sol = np.empty_like(rhs)
-                for c0 in range(0, rhs.shape[1], 2):
-                    sol[:, c0 : c0 + 2] = self.lu.solve(np.ascontiguousarray(rhs[:, c0 : c0 + 2]))
-                r = rows.shape[0]
-                self.U = np.stack([sol[:, :r], sol[:, r:]], axis=0)  # (2, n, r): K^-1 C^T per coordinate
-                small = np.diag(1.0 / wl) + Cx @ self.U[0] + Cy @ self.U[1]
-                self.small_inv = np.linalg.inv(small)
-                self.L_rows, self.Cx, self.Cy, self.wl = rows, Cx, Cy, wl
+        rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels, reuse)
+        if rows is not None and rows.shape[0] and self.Cn is not None:
+            n = system.n_unknowns
+            Ct = rows.T.toarray()  # (2n, r)
+            sol = np.empty_like(Ct)
+            for c0 in range(0, Ct.shape[1], 2):
+                sol[:, c0 : c0 + 2] = self.lu.solve(np.ascontiguousarray(Ct[:, c0 : c0 + 2]))
+            self.U2 = sol
+            self.small_inv = np.linalg.inv(np.diag(1.0 / wl) + rows @ sol)
+            self.L_rows, self.Cx, self.Cy, self.wl = rows.tocsr(), rows[:, :n], rows[:, n:], wl
+        elif rows is not None and rows.shape[0]:
+            n = system.n_unknowns
+            Cx, Cy = rows[:, :n], rows[:, n:]
+            rhs = np.hstack([Cx.T.toarray(), Cy.T.toarray()])  # (n, 2r)
+            # Two columns at a time: SuperLU's many-column solve is far slower here.
+            sol = np.empty_like(rhs)
+            for c0 in range(0, rhs.shape[1], 2):
+                sol[:, c0 : c0 + 2] = self.lu.solve(np.ascontiguousarray(rhs[:, c0 : c0 + 2]))
+            r = rows.shape[0]
+            self.U = np.stack([sol[:, :r], sol[:, r:]], axis=0)  # (2, n, r): K^-1 C^T per coordinate
+            small = np.diag(1.0 / wl) + Cx @ self.U[0] + Cy @ self.U[1]
+            self.small_inv = np.linalg.inv(small)
+            self.L_rows, self.Cx, self.Cy, self.wl = rows, Cx, Cy, wl
 
     def length_target_rhs(self, system: System, Z: np.ndarray) -> np.ndarray | None:
         """(n, 2) right-hand side that makes the linearised seam rows exact at ``Z``.
