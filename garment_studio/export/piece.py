@@ -421,6 +421,16 @@ def cut_polygon(
     cut = unary_union(parts).buffer(1e-3, join_style="mitre").buffer(-1e-3, join_style="mitre")
     if cut.geom_type == "MultiPolygon":
         cut = max(cut.geoms, key=lambda g: g.area)
+    # Allowances that meet across a gap narrower than both of them (the two ends of a
+    # ring-shaped piece) enclose a region that the cut line, which follows the outside,
+    # would never go round: the piece would come out whole where it must be open.
+    enclosed = [Polygon(ring) for ring in cut.interiors]
+    if any(h.area > (2 * max(allow)) ** 2 for h in enclosed):
+        raise ExportError(
+            f"piece {piece.name!r}: its seam allowances of {max(allow):g} mm meet across a gap in the piece "
+            "narrower than two allowances (the ends of a ring-shaped piece, say), so it cannot be cut in one "
+            "piece with them; use a smaller allowance or widen the gap"
+        )
     cut = shapely.geometry.polygon.orient(Polygon(cut.exterior), 1.0)
     # A collapsed allowance: where it is larger than the radius of a concave curve
     # (or than a narrow piece), a segment's own allowance line folds over itself: the

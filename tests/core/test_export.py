@@ -479,3 +479,29 @@ def test_narrow_slit_is_bridged_and_slashed(tmp_path):
         ].slashes
         == ()
     )
+
+
+def _ring_piece(gap_mm: float, r_in: float = 120.0, r_out: float = 300.0) -> Piece:
+    """A circular tier cut as one piece: a ring open by ``gap_mm`` at its inner edge."""
+    gap = gap_mm / r_in
+    t = np.linspace(gap / 2, 2 * np.pi - gap / 2, 121)
+    outer = np.column_stack([r_out * np.cos(t), r_out * np.sin(t)])
+    inner = np.column_stack([r_in * np.cos(t[::-1]), r_in * np.sin(t[::-1])])
+    segs = (
+        Segment("hem", outer, kind="curve", open_edge=True),
+        Segment("end_b", np.array([outer[-1], inner[0]])),
+        Segment("waist", inner, kind="curve"),
+        Segment("end_a", np.array([inner[-1], outer[0]])),
+    )
+    return Piece("tier", segs)
+
+
+def test_allowances_meeting_across_a_ring_gap_are_refused():
+    # 12 mm between the ends: two 10 mm allowances overlap and would leave the inner circle uncut.
+    with pytest.raises(ExportError, match="meet across a gap"):
+        cut_polygon(_ring_piece(12.0), 10, 10)
+    from shapely.geometry import Point
+
+    # 40 mm leaves room for both: the cut line goes round the waist too.
+    cut = cut_polygon(_ring_piece(40.0), 10, 10)
+    assert cut.distance(Point(0.0, 0.0)) > 100.0
