@@ -748,36 +748,35 @@ def _hold_bent(fits: dict, hold: bool) -> dict:
     return out
 
 
-def _panel_stretch(system: System, Z: np.ndarray) -> np.ndarray:
-    """(panels,) the stretch metric D of every panel in layout ``Z``."""
-    from garment_studio.flatten.metrics import stretch_D
-
-    return np.array([stretch_D(p.V3, p.faces, Z[p.offset : p.offset + p.n]) for p in system.panels])
-
-
-def _release_costly_bent(system: System, fits: dict, before: np.ndarray, after: np.ndarray) -> dict | None:
-    """``fits`` with held ``guarded`` lines of every panel whose stretch D rose past
-    BENT_STRETCH_LIMIT times its stage-1 D left free (None when no panel's did).
+def _release_costly_bent(system: System, fits: dict, stage1: np.ndarray, Z: np.ndarray) -> dict | None:
+    """``fits`` with held ``guarded`` lines of every panel whose stretch D in layout ``Z``
+    rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` left free
+    (None when no panel's did).  Only panels that hold such lines are measured.
 
     Where such a panel holds lines bent past STRAIGHT_LIMIT (Toggles.bent), only those
     go; a second round (see solve) releases the others if the panel is still over.  On
     the corpus t-shirts turned on warm, that second round freed one line the default
     holds on 2 of 9 garments (the 10 warm iterations had not relaxed the piece yet).
     """
+    from garment_studio.flatten.metrics import stretch_D
+
     out = dict(fits)
     released = False
-    for i, p in enumerate(system.panels):
-        if not after[i] > BENT_STRETCH_LIMIT * max(before[i], 1e-3):
+    for p in system.panels:
+        held = {s.name: f for s in p.segments if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f}
+        if not held:
             continue
-        held = [s for s in p.segments if fits[(p.name, s.name)].get("guarded") and "skip" not in fits[(p.name, s.name)]]
-        most_bent = [s for s in held if "bent" in fits[(p.name, s.name)]]
-        for s in most_bent or held:
-            fit = fits[(p.name, s.name)]
+        block = slice(p.offset, p.offset + p.n)
+        before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
+        if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
+            continue
+        most_bent = {name: fit for name, fit in held.items() if "bent" in fit}
+        for name, fit in (most_bent or held).items():
             # Without "bent", _hold_bent leaves it free on warm re-solves too.
-            out[(p.name, s.name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
-                "skip": f"panel {p.name!r}: segment {s.name!r} is meant to be straight but the drape bends it "
-                f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before[i]:.4f} "
-                f"to {after[i]:.4f}, so it is left free"
+            out[(p.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
+                "skip": f"panel {p.name!r}: segment {name!r} is meant to be straight but the drape bends it "
+                f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before:.4f} "
+                f"to {after:.4f}, so it is left free"
             }
             released = True
     return out if released else None
@@ -1885,8 +1884,8 @@ def solve(
     # What the held bent lines cost is judged against the stage-1 stretch (see
     # BENT_STRETCH_LIMIT), kept for warm re-solves (turning Toggles.bent on is one).
     if start is None:
-        system.cache["stage1_D"] = _panel_stretch(system, Z)
-    stage1_D = system.cache.get("stage1_D") if toggles.straight and any_constraint and not len(pin_ids) else None
+        system.cache["stage1_layout"] = Z.copy()
+    stage1 = system.cache.get("stage1_layout") if toggles.straight and any_constraint and not len(pin_ids) else None
 
     def refactor(new_fits):
         nonlocal fits, fac2
@@ -1924,8 +1923,8 @@ def solve(
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
     # At most two rounds: the lines bent past STRAIGHT_LIMIT go first (see _release_costly_bent).
-    for _ in range(2 if stage1_D is not None else 0):
-        released = _release_costly_bent(system, fits, stage1_D, _panel_stretch(system, Z))
+    for _ in range(2 if stage1 is not None else 0):
+        released = _release_costly_bent(system, fits, stage1, Z)
         if released is None:
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)

@@ -282,8 +282,8 @@ def _circle_centre(points: np.ndarray) -> np.ndarray:
     return sol[:2]
 
 
-def _unwrapped_angles(uv: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """(n,) angle of every vertex about ``centre``, continuous across the mesh's edges.
+def _unwrapped_angles(uv: np.ndarray, edges: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """(n,) angle of every vertex about ``centre``, continuous across the mesh's ``edges`` (e, 2).
 
     Valid on a piece that does not contain ``centre`` and is simply connected: then
     the angle has one continuous branch over it (the piece cannot wind round the
@@ -293,7 +293,6 @@ def _unwrapped_angles(uv: np.ndarray, faces: np.ndarray, centre: np.ndarray) -> 
 
     n = len(uv)
     raw = np.arctan2(uv[:, 1] - centre[1], uv[:, 0] - centre[0])
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     graph = (graph + graph.T).tocsr()
     angle = raw.copy()
@@ -321,8 +320,9 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
     about the centre stay arcs and lines through it stay lines; the piece is
     shortened round the ring by that factor.  The map turns no face over.
     """
+    from garment_studio.mesh.topology import edge_topology
+
     uv = np.asarray(uv, dtype=np.float64)
-    faces = np.asarray(faces)
     centre = _circle_centre(uv[outer])
     # The centre must lie outside the piece: the outline then does not wind round it.
     # (Inside it, the angle has no continuous branch, and its span means nothing.)
@@ -330,8 +330,8 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
     winding = np.sum((np.diff(np.r_[turn, turn[:1]]) + np.pi) % (2 * np.pi) - np.pi) / (2 * np.pi)
     if abs(winding) > 0.5:
         return None
-    angle = _unwrapped_angles(uv, faces, centre)
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = edge_topology(faces).edges
+    angle = _unwrapped_angles(uv, edges, centre)
     if np.max(np.abs(angle[edges[:, 0]] - angle[edges[:, 1]])) > 0.5 * np.pi:
         return None  # an edge passes close by the centre: not a ring round it
     start, span = float(angle.min()), float(np.ptp(angle))

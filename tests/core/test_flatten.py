@@ -434,14 +434,16 @@ def _free_straight(system) -> list:
 def _within_stretch_guard(system, step) -> bool:
     """Every panel that holds a straight line the drape bends past BENT_GUARD_FROM keeps its
     stretch D within BENT_STRETCH_LIMIT times its stage-1 D (a little slack for the flip repair)."""
-    from garment_studio.flatten.solver import BENT_STRETCH_LIMIT, _panel_stretch
+    from garment_studio.flatten.solver import BENT_STRETCH_LIMIT
 
     fits = system.cache["solved_fits"]
-    D = _panel_stretch(system, np.concatenate([step.uv, step.control]))
-    stage1 = system.cache["stage1_D"]
-    for i, p in enumerate(system.panels):
+    Z = np.concatenate([step.uv, step.control])
+    stage1 = system.cache["stage1_layout"]
+    for p in system.panels:
         holds = any(fits[(p.name, s.name)].get("guarded") and "skip" not in fits[(p.name, s.name)] for s in p.segments)
-        if holds and D[i] > BENT_STRETCH_LIMIT * max(stage1[i], 1e-3) * 1.05:
+        block = slice(p.offset, p.offset + p.n)
+        D, D1 = metrics.stretch_D(p.V3, p.faces, Z[block]), metrics.stretch_D(p.V3, p.faces, stage1[block])
+        if holds and D > BENT_STRETCH_LIMIT * max(D1, 1e-3) * 1.05:
             return False
     return True
 
