@@ -47,7 +47,7 @@ mm or m and at 5k or 30k faces::
 
 Constraints that the draped panel contradicts (a "straight" segment bending
 by more than STRAIGHT_LIMIT, a curve its spline cannot follow, a seam whose
-sides differ by more than MAX_EASE, mirror pairs off by more than SYM_LIMIT)
+sides differ by more than MAX_EASE and SEAM_FREE_MM, mirror pairs off by more than SYM_LIMIT)
 are left free and reported in ``system.cache`` / the pattern's problems: they
 come from the drape (measured: corners of freed lines are as exact as those of
 held ones), from template corners or gathers, and forcing them pulls pieces
@@ -144,6 +144,13 @@ BENT_GUARD_FROM = 0.025
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
 MAX_EASE = 0.015
+# ... and by more than this many mm: short seams (collars, waistbands, cuffs) whose
+# stage-1 sides differ by 1.5 % differ by a millimetre or two, which is no gather.
+# Corpus, automatic templates, seams held 287/538 (no floor), 344 (3 mm), 396 (6 mm),
+# 431 (10 mm); truth rms and D unchanged up to 3 mm, at 6 mm the panels with darts
+# moved 0.06 mm off their true patterns, at 10 mm 6 panels fell outside 1.1x ARAP's
+# deviation and skirt_1003_001's D reached 2.01x ARAP's.
+SEAM_FREE_MM = 3.0
 # Mirror pairs whose key nodes do not mirror within this share of the panel size
 # after stage 1 are not enforced (see _consistent_pairs).
 SYM_LIMIT = 0.005
@@ -1179,7 +1186,9 @@ def _seam_length_rows(
             free.add(key)
             why = system.cache.get("seam_decision_notes", {}).get(key)
             notes.append(why or f"seam {name}: left free by the solve this one starts from")
-        elif decided is None and (lb <= 0 or abs(la / lb / e["ease"] - 1.0) > MAX_EASE):
+        elif decided is None and (
+            lb <= 0 or (abs(la / lb / e["ease"] - 1.0) > MAX_EASE and abs(la - e["ease"] * lb) > SEAM_FREE_MM)
+        ):
             free.add(key)
             # The flattening already makes the sides differ far more than the template's
             # ease: the seam is gathered or eased in truth (the welded 3D mesh hides it).
