@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -214,6 +216,19 @@ def test_skirt_sample_constraints_hold_without_flips():
     warm = run(system, Weights(boundary=6.0), start=on)
     assert np.all(np.isfinite(warm.uv))
     assert np.max(np.abs(warm.uv - on.uv)) < 50.0
+
+
+def test_seams_a_millimetre_apart_are_held_not_taken_for_gathers():
+    from garment_studio.pattern.psg import extract_psg
+
+    g = _skirt()
+    system = prepare(g, extract_psg(g))
+    pattern = to_pattern(system, run(system), Weights(), Toggles())
+    gaps = [float(m) for p in pattern.problems for m in re.findall(r"sides differ by ([+-]\d+) mm", p)]
+    # The gathered front waist (about 10 mm) is left free; the side seams, 1 mm apart
+    # after stage 1 (over 1.5 % on these short seams), are held.
+    assert gaps and all(abs(gap) >= 5 for gap in gaps)
+    assert sum(s.free for s in pattern.seams) == len(gaps)
 
 
 def test_pattern_file_round_trip(tmp_path):
