@@ -72,6 +72,16 @@ def boundary_accuracy(pred: np.ndarray, truth: np.ndarray, graph) -> float:
     return float((length * hit).sum() / length.sum())
 
 
+def seam_followed(pred: np.ndarray, truth: np.ndarray, graph) -> float:
+    """Share of true seam length that a predicted boundary runs along exactly (the same mesh edges)."""
+    a, b = graph.pairs.T
+    seam = truth[a] != truth[b]
+    if not seam.any():
+        return 1.0
+    length = graph.pair_length[seam]
+    return float((length * (pred[a] != pred[b])[seam]).sum() / length.sum())
+
+
 def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
     """Accuracy before/after refinement, boundary accuracy, structure and timings for one garment.
 
@@ -106,6 +116,7 @@ def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
         "after_given": float((after_given == true_labels).mean()),
         "boundary_before": boundary_accuracy(before, true_labels, graph),
         "boundary_after": boundary_accuracy(after, true_labels, graph),
+        "followed_after": seam_followed(after, true_labels, graph),
         "structure": panel_graph(after, graph.pairs) == panel_graph(true_labels, graph.pairs),
         "t_features": result.timings["features"],
         "t_network": result.timings["network"],
@@ -118,14 +129,14 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
         f"### {title}",
         "",
         "| garment | category | detected | faces | acc before % | acc after % | acc after, type given % "
-        "| boundary % (after) | structure |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| boundary % (after) | seam followed % (after) | structure |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for r in rows:
         out.append(
             f"| {r['name']} | {r['true_category']} | {r['category']} | {r['faces']} | {100 * r['before']:.2f} | "
             f"{100 * r['after']:.2f} | {100 * r['after_given']:.2f} | {100 * r['boundary_after']:.1f} | "
-            f"{'same' if r['structure'] else 'differs'} |"
+            f"{100 * r['followed_after']:.1f} | {'same' if r['structure'] else 'differs'} |"
         )
     out.append("")
     out += _summary(rows)
@@ -135,8 +146,8 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
 def _summary(rows: list[dict]) -> list[str]:
     out = [
         "| category | garments | mean acc before % | mean acc after % | mean acc after, type given % "
-        "| boundary before % | boundary after % | structure same |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| boundary before % | boundary after % | seam followed after % | structure same |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     cats = sorted({r["true_category"] for r in rows})
     for cat in [*cats, "all"]:
@@ -147,7 +158,7 @@ def _summary(rows: list[dict]) -> list[str]:
             f"| {cat} | {len(sel)} | {100 * np.mean([r['before'] for r in sel]):.2f} | {100 * np.mean([r['after'] for r in sel]):.2f} | "
             f"{100 * np.mean([r['after_given'] for r in sel]):.2f} | "
             f"{100 * np.mean([r['boundary_before'] for r in sel]):.1f} | {100 * np.mean([r['boundary_after'] for r in sel]):.1f} | "
-            f"{sum(r['structure'] for r in sel)}/{len(sel)} |"
+            f"{100 * np.mean([r['followed_after'] for r in sel]):.1f} | {sum(r['structure'] for r in sel)}/{len(sel)} |"
         )
     out.append("")
     return out
@@ -221,7 +232,8 @@ def run(args) -> int:
         f" + {card['training'].get('prepare_seconds', 0) / 60:.1f} min data preparation, 1 thread).",
         f"Corpus: {len(items)} garments, {len(test)} in the test split (designs never in training).",
         "Inputs are geometry only.  Accuracy = mean over garments of the share of faces labelled right (eq. 18);",
-        "boundary = share of true seam length within one face ring of a predicted boundary; structure = the predicted",
+        "boundary = share of true seam length within one face ring of a predicted boundary; seam followed = share of",
+        "true seam length that a predicted boundary runs along exactly (the same mesh edges); structure = the predicted",
         "panel graph (panels and which panels touch) equals the true one.  The garment type is detected (no template);",
         "'type given' restricts the classes to the true garment type instead (as when the user picks the template).",
         "The network's output is averaged over the garment and its mirror image (as `garment-studio segment` does).",

@@ -24,6 +24,23 @@ def flat_panel(width: float = 40.0, height: float = 60.0, n: int = 12, units: st
     return Garment(vertices, faces, labels=np.zeros(len(faces), dtype=np.int64), label_names=("panel",), units=units)
 
 
+def seamed_sheet(n: int = 30, seed: int = 1) -> Garment:
+    """A flat unit square of two panels, ``left`` and ``right``, sewn along x = 0.5.
+
+    The grid's inner vertices are jittered, except those of the seam, which stay
+    on its line: like two panels meshed apart and welded, the seam is a chain of
+    mesh edges running straight on, which the triangulation elsewhere seldom has.
+    """
+    uv, faces = grid(n, n)
+    rng = np.random.default_rng(seed)
+    jitter = rng.uniform(-0.3, 0.3, uv.shape) / n
+    jitter[~np.all((uv > 0) & (uv < 1), axis=1)] = 0.0
+    jitter[np.isclose(uv[:, 0], 0.5), 0] = 0.0
+    vertices = np.column_stack([uv + jitter, np.zeros(len(uv))])
+    labels = (vertices[faces].mean(axis=1)[:, 0] > 0.5).astype(np.int64)
+    return Garment(vertices, faces, labels=labels, label_names=("left", "right"), units="m")
+
+
 def tube_garment(
     radius: float = 16.0,
     height: float = 60.0,

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from garment_studio.mesh.garment import Garment
-from garment_studio.mesh.topology import face_adjacency
+from garment_studio.mesh.topology import edge_continuation, edge_topology, face_adjacency
 
 FEATURE_VERSION = 2
 # Geodesic radii of the two neighbourhood scales, relative to sqrt(total area).
@@ -79,6 +79,9 @@ class FaceGraph:
         Shared edge length relative to ``scale``.
     pair_dihedral : (P,) float64
         Unsigned angle between the two face normals, radians.
+    pair_continuation : (P,) float64
+        How straight the chain of mesh edges through the shared edge runs, radians
+        (see :func:`garment_studio.mesh.topology.edge_continuation`): low on seam lines.
     area : (m,) float64
         Face area relative to the total area (sums to 1).
     scale : float
@@ -102,6 +105,7 @@ class FaceGraph:
     area: np.ndarray
     scale: float
     loops: int = -1
+    pair_continuation: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -124,6 +128,7 @@ class FacePairs:
     pair_length: np.ndarray
     pair_dihedral: np.ndarray
     area: np.ndarray
+    pair_continuation: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -149,7 +154,9 @@ def _face_pairs(V, F, fn, dblarea, adj) -> FacePairs:
     length = np.linalg.norm(V[corner_b] - V[corner_a], axis=1)[once]
     i, j = fi[once], fj[once]
     dihedral = np.arccos(np.clip(np.einsum("ij,ij->i", fn[i], fn[j]), -1.0, 1.0))
-    return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum())
+    topo = edge_topology(F)
+    continuation = edge_continuation(V, topo.edges)[topo.face_edges.reshape(-1)[once]]
+    return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum(), continuation)
 
 
 def garment_frame(garment: Garment) -> np.ndarray:
@@ -387,6 +394,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
         area=cut.area,
         scale=scale,
         loops=len(loops),
+        pair_continuation=cut.pair_continuation,
     )
 
 

@@ -8,9 +8,11 @@ Potts smoothness)::
 
 with ``a_f`` the face area relative to the garment (density invariant) and
 ``w_fg`` the shared edge length relative to the garment scale, lowered where
-the two faces meet at a crease (large dihedral angle), so a cut is cheap along
-the folds and seam lines of the draped garment and expensive across flat
-cloth: sawtooth boundaries straighten and small islands vanish.  Afterwards
+the two faces meet at a crease (large dihedral angle) and along a seam line (a
+chain of mesh edges running straight on, as the borders of panels meshed one by
+one do), so a cut is cheap along the folds and seams of the draped garment and
+expensive across flat cloth: sawtooth boundaries straighten, small islands
+vanish, and a boundary near a panel's own mesh border snaps onto it.  Afterwards
 every label is made one connected piece (:func:`one_piece_per_label`).
 """
 
@@ -40,9 +42,28 @@ MIN_PANEL_AREA = 0.004
 CREASE_ANGLE = 1.0
 
 
-def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray) -> np.ndarray:
-    """(P,) Potts weight of each face pair: length, cheaper at creases."""
-    return pair_length / (1.0 + (pair_dihedral / CREASE_ANGLE) ** 2)
+# A cut along a seam line, a chain of mesh edges running on within SEAM_LINE_ANGLE
+# (see mesh.topology.edge_continuation), costs SEAM_LINE_FACTOR of a cut elsewhere,
+# so the boundary snaps to the panels' own mesh borders where the network puts it
+# near them.  Cached network output for the 28 corpus garments, garment type given
+# (test split / train): true seam length cut exactly 43.5 / 61.7 % without, 50.8 /
+# 70.8 % with 10 degrees and 0.1; accuracy 79.45 -> 79.83 / 89.24 -> 90.12 %.
+# A mesh where such chains are common (a regular grid) carries no such evidence:
+# above SEAM_LINE_COMMON of the edge length the cue is ignored (corpus meshes
+# 0.2-1.8 % at 6 degrees, remeshed copies 0.1-0.9 %).
+SEAM_LINE_ANGLE = np.deg2rad(10.0)
+SEAM_LINE_FACTOR = 0.1
+SEAM_LINE_COMMON = 0.05
+
+
+def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray, pair_continuation=None) -> np.ndarray:
+    """(P,) Potts weight of each face pair: length, cheaper at creases and along seam lines."""
+    w = pair_length / (1.0 + (pair_dihedral / CREASE_ANGLE) ** 2)
+    if pair_continuation is not None and len(w):
+        line = np.asarray(pair_continuation) < SEAM_LINE_ANGLE
+        if pair_length[line].sum() < SEAM_LINE_COMMON * pair_length.sum():
+            w = np.where(line, SEAM_LINE_FACTOR * w, w)
+    return w
 
 
 def transition_zone(labels: np.ndarray, pairs: np.ndarray, rings: int) -> np.ndarray:
@@ -225,7 +246,7 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None):
     if allowed is None:
         allowed = np.flatnonzero(prob.max(axis=0) > 0)
     pairs = graph.pairs
-    weights = pair_weights(graph.pair_length, graph.pair_dihedral)
+    weights = pair_weights(graph.pair_length, graph.pair_dihedral, getattr(graph, "pair_continuation", None))
     # Area-weighted data cost; scaled by m so that numbers stay near 1 per face.
     cost = -np.log(np.clip(prob, 1e-6, 1.0)) * (graph.area[:, None] * m)
     zone = transition_zone(labels, pairs, rings)

@@ -124,3 +124,38 @@ def test_tiny_spurious_panel_is_merged():
     out = one_piece_per_label(labels, prob, graph.pairs, area=graph.area, min_area=0.004)
     assert not (out == 2).any()
     assert (out == one_piece_per_label(labels, prob, graph.pairs, area=graph.area, min_area=0.0)).sum() == len(out) - 1
+
+
+def test_boundary_snaps_to_a_seam_line_near_it():
+    from dataclasses import replace
+
+    from garment_studio.mesh.procedural import seamed_sheet
+
+    g = seamed_sheet()
+    graph = face_graph_features(g.with_labels(None, ()))
+    cen = g.face_centroids
+    # The network puts the boundary two face columns right of the seam, barely sure
+    # of the faces in between.
+    predicted = (cen[:, 0] > 0.5 + 2 / 30).astype(int)
+    truth = g.labels
+    prob = np.eye(2)[predicted] * 0.96 + 0.02
+    between = predicted != truth
+    prob[between] = [0.52, 0.48]
+
+    out = refine(prob, graph, rings=3)
+    # All but a few faces where the seam line meets the hem (its chain ends there).
+    assert np.sum(out != truth) <= 8
+    # Without the seam-line evidence the boundary stays where the network put it.
+    out = refine(prob, replace(graph, pair_continuation=None), rings=3)
+    assert np.array_equal(out, predicted)
+
+
+def test_seam_line_evidence_is_ignored_on_a_regular_grid():
+    g = grid()
+    graph = face_graph_features(g)
+    # Every edge of a regular grid runs straight on: no seam is told apart.
+    assert np.mean(graph.pair_continuation < np.deg2rad(1.0)) > 0.8
+    assert np.allclose(
+        pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation),
+        pair_weights(graph.pair_length, graph.pair_dihedral),
+    )

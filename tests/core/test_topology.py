@@ -1,10 +1,11 @@
 import numpy as np
 
-from garment_studio.mesh.procedural import flat_panel, grid, tube_garment
+from garment_studio.mesh.procedural import flat_panel, grid, seamed_sheet, tube_garment
 from garment_studio.mesh.topology import (
     boundary_loops,
     classify_panel,
     connected_components,
+    edge_continuation,
     edge_topology,
     extract_panel,
     face_adjacency,
@@ -74,3 +75,16 @@ def test_wrongly_wound_faces_are_turned_and_the_outline_closes():
     # A consistent mesh is left alone.
     again = clean_mesh(V, faces)
     assert not any("turned" in n for n in again.notes) and (again.faces == faces).all()
+
+
+def test_seam_lines_run_straight_on_and_other_edges_seldom_do():
+    g = seamed_sheet()
+    topo = edge_topology(g.faces)
+    turn = np.degrees(edge_continuation(g.vertices, topo.edges))
+    seam = np.isclose(g.vertices[:, 0], 0.5)
+    inner = topo.face_count == 2
+    on_seam = seam[topo.edges].all(axis=1) & inner
+    # The seam's end edges turn into the hem at 90 degrees (and an edge's value covers the
+    # edges it runs on into, so two at each end); all others run straight on.
+    assert on_seam.sum() == 30 and (turn[on_seam] < 1.0).sum() == 26
+    assert np.mean(turn[inner & ~on_seam] < 6.0) < 0.02
