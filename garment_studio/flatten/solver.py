@@ -761,31 +761,51 @@ def _release_costly_bent(system: System, fits: dict, stage1: np.ndarray, Z: np.n
     (None when no panel's did).  Only panels that hold such lines are measured.
 
     Where such a panel holds lines bent past STRAIGHT_LIMIT (Toggles.bent), only those
-    go; a second round (see solve) releases the others if the panel is still over.  On
-    the corpus t-shirts turned on warm, that second round freed one line the default
-    holds on 2 of 9 garments (the 10 warm iterations had not relaxed the piece yet).
+    go, else those of the panels sewn to it; a second round (see solve) releases the
+    others if the panel is still over.  Before the sewn panels' lines were released,
+    turning the toggle on in a warm re-solve freed a line the default holds on 2 of
+    the 9 corpus t-shirts; now on none.
     """
     from garment_studio.flatten.metrics import stretch_D
 
     out = dict(fits)
     released = False
-    for p in system.panels:
-        held = {s.name: f for s in p.segments if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f}
+
+    def held_lines(p, bent_only=False):
+        return {
+            s.name: f
+            for s in p.segments
+            if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f and (not bent_only or "bent" in f)
+        }
+
+    sewn_to = {i: set() for i in range(len(system.panels))}
+    for e in system.seam_pairs:
+        ia, ib = e["panels"]
+        sewn_to[ia].add(ib)
+        sewn_to[ib].add(ia)
+    for i, p in enumerate(system.panels):
+        held = held_lines(p)
         if not held:
             continue
         block = slice(p.offset, p.offset + p.n)
         before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
-        most_bent = {name: fit for name, fit in held.items() if "bent" in fit}
-        for name, fit in (most_bent or held).items():
-            # Without "bent", _hold_bent leaves it free on warm re-solves too.
-            out[(p.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
-                "skip": f"panel {p.name!r}: segment {name!r} is meant to be straight but the drape bends it "
-                f"{fit['guarded']}; holding it straight raised the panel's stretch D from {before:.4f} "
-                f"to {after:.4f}, so it is left free"
-            }
-            released = True
+        # The bent lines go first: this panel's, else those of the panels sewn to it (a
+        # held seam passes their new length on: on a warm re-solve of tshirt_1001_001 the
+        # back's straightened sides stretched the front from 1.3x to 2.0x its stage-1 D).
+        release = [(p, held_lines(p, bent_only=True))]
+        if not release[0][1]:
+            release = [(q, lines) for j in sorted(sewn_to[i]) if (lines := held_lines(q := system.panels[j], True))]
+        for q, lines in release or [(p, held)]:
+            for name, fit in lines.items():
+                # Without "bent", _hold_bent leaves it free on warm re-solves too.
+                out[(q.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
+                    "skip": f"panel {q.name!r}: segment {name!r} is meant to be straight but the drape bends it "
+                    f"{fit['guarded']}; holding it straight raised the stretch D of panel {p.name!r} from "
+                    f"{before:.4f} to {after:.4f}, so it is left free"
+                }
+                released = True
     return out if released else None
 
 

@@ -445,7 +445,6 @@ def _free_straight(system) -> list:
     return [k for k, f in system.cache["solved_fits"].items() if kinds[k] == "straight" and "skip" in f]
 
 
-@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 def _within_stretch_guard(system, step) -> bool:
     """Every panel that holds a straight line the drape bends past BENT_GUARD_FROM keeps its
     stretch D within BENT_STRETCH_LIMIT times its stage-1 D (a little slack for the flip repair)."""
@@ -463,6 +462,7 @@ def _within_stretch_guard(system, step) -> bool:
     return True
 
 
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 @pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 def test_straighten_bent_holds_every_straight_segment_on_its_line():
     """By default a straight side the drape bends by more than STRAIGHT_LIMIT is left free;
@@ -486,7 +486,7 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
     fits = system.cache["solved_fits"]
     # Turning the toggle on frees nothing the default holds; what it leaves free, the guard released.
     assert set(_free_straight(system)) <= free
-    assert all("raised the panel's stretch" in fits[k]["skip"] for k in free & set(_free_straight(system)))
+    assert all("raised the stretch D" in fits[k]["skip"] for k in free & set(_free_straight(system)))
     assert _within_stretch_guard(system, step)
     m = metrics.pattern_metrics(to_pattern(system, step, Weights(), Toggles(bent=True)), g)["total"]
     assert m["straightness_max_mm"] < 0.5
@@ -500,3 +500,13 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
     warm = run(system, toggles=Toggles(bent=True), start=default)
     assert set(_free_straight(system)) < free
     assert _within_stretch_guard(system, warm)
+    # ... and frees nothing the default holds, on every t-shirt (a panel stretched by
+    # the bent lines of the panel sewn to it gets those released, not its own).
+    for cg in iter_corpus(category="tshirt"):
+        g = cg.load()
+        system = prepare(g, extract_psg(g))
+        default = run(system)
+        free = set(_free_straight(system))
+        warm = run(system, toggles=Toggles(bent=True), start=default)
+        assert set(_free_straight(system)) <= free, cg.name
+        assert _within_stretch_guard(system, warm), cg.name
