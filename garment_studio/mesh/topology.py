@@ -51,27 +51,51 @@ def edge_topology(faces: np.ndarray) -> EdgeTopology:
     faces = np.asarray(faces, dtype=np.int64)
     directed = _directed_edges(faces).reshape(-1, 2)
     undirected = np.sort(directed, axis=1)
-    edges, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
+    # One integer key per vertex pair (lexicographic order kept): a 1D unique is
+    # several times faster than np.unique(axis=0).
+    n = int(undirected.max()) + 1 if len(undirected) else 1
+    keys, inverse, counts = np.unique(undirected[:, 0] * n + undirected[:, 1], return_inverse=True, return_counts=True)
     return EdgeTopology(
-        edges=edges.reshape(-1, 2),
+        edges=np.stack([keys // n, keys % n], axis=1),
         face_edges=inverse.reshape(-1, 3),
         face_count=counts,
     )
 
 
-def edge_continuation(vertices: np.ndarray, edges: np.ndarray, max_degree: int = 32) -> np.ndarray:
+# A chain of mesh edges is a seam line where every edge within SEAM_LINE_REACH
+# edges along it runs on within SEAM_LINE_ANGLE (see edge_continuation).  A mesh
+# where such chains are common (a regular grid) tells no seam apart: above
+# SEAM_LINE_COMMON of the edge length none counts (corpus meshes 0.4-3.8 %).
+SEAM_LINE_ANGLE = np.deg2rad(10.0)
+SEAM_LINE_REACH = 3
+SEAM_LINE_COMMON = 0.05
+
+
+def seam_line_edges(continuation: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """(e,) bool: the edges on seam lines, from their :func:`edge_continuation` and lengths
+    (none where such chains are common, see SEAM_LINE_COMMON)."""
+    line = np.asarray(continuation) < SEAM_LINE_ANGLE
+    if np.sum(length[line]) > SEAM_LINE_COMMON * np.sum(length):
+        return np.zeros_like(line)
+    return line
+
+
+def edge_continuation(
+    vertices: np.ndarray, edges: np.ndarray, reach: int = SEAM_LINE_REACH, max_degree: int = 32
+) -> np.ndarray:
     """(e,) radians: how straight a chain of edges runs on through each edge.
 
     The turn of an edge at one end is the smallest turning angle from it into
-    another edge there (0: a straight continuation); an edge's value is the
-    largest turn among its two ends and the ends of the two edges it runs on
-    into.  A sewing pattern's panels are meshed one by one, so a seam of a
-    draped garment is a chain of mesh edges that runs on smoothly, while an
-    irregular triangulation seldom does.  Test split of the corpus, below 6
-    degrees: 11-81 % of the seam edges, 0.0-0.4 % of the others; after
-    isotropic remeshing 0.1-0.9 % of all edges (1-6 % counting one edge and
-    its ends only).  Only the first ``max_degree`` edges of a vertex are
-    compared (bounded work on fans).
+    another edge there (0: a straight continuation).  Following the straightest
+    continuation ``reach`` edges on from both ends, an edge's value is the
+    largest turn met.  A sewing pattern's panels are meshed one by one, so a
+    seam of a draped garment is a chain of mesh edges that runs on smoothly,
+    while an irregular triangulation seldom does.  Test split of the corpus,
+    below 10 degrees with reach 1 / 3: 12-85 / 3-78 % of the seam edges,
+    0.2-1.7 / 0.0-0.2 % of the others; on remeshed copies (decimated, then
+    subdivided, which leaves pairs of collinear edges) 1.3-3.8 / 0.0-0.3 % of
+    all.  Only the first ``max_degree`` edges of a vertex are compared
+    (bounded work on fans).
     """
     V = np.asarray(vertices, dtype=np.float64)
     E = np.asarray(edges, dtype=np.int64)
@@ -91,30 +115,39 @@ def edge_continuation(vertices: np.ndarray, edges: np.ndarray, max_degree: int =
     away = V[inc_other] - V[inc_v]
     away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-300)
     best_cos = np.full(len(inc_v), -1.0)
-    best_next = inc_e.copy()
+    best_next = np.arange(len(inc_v))  # incidence (same vertex) of the straightest continuation
     for k in range(1, min(int(degree.max()), max_degree)):
         j = start + (rank + k) % degree
         # Coming in along edge i (direction -away_i), going out along edge j (away_j).
         cos = -np.einsum("ij,ij->i", away, away[j])
         better = (k < degree) & (cos > best_cos)
         best_cos = np.where(better, cos, best_cos)
-        best_next = np.where(better, inc_e[j], best_next)
+        best_next = np.where(better, j, best_next)
     turn = np.arccos(np.clip(best_cos, -1.0, 1.0))
     own = np.zeros(ne)
     np.maximum.at(own, inc_e, turn)
+    # The incidence of the same edge at its other vertex.
+    position = np.empty(len(inc_v), dtype=np.int64)
+    position[order] = np.arange(len(inc_v))
+    opposite = position[(order + ne) % (2 * ne)]
     along = own.copy()
-    np.maximum.at(along, inc_e, own[best_next])
+    # Walk the chain ``reach`` edges on from both ends of every edge.
+    at = np.arange(len(inc_v))
+    for _ in range(reach):
+        at = opposite[best_next[at]]
+        np.maximum.at(along, inc_e, own[inc_e[at]])
     return along
 
 
-def face_adjacency(faces: np.ndarray) -> np.ndarray:
+def face_adjacency(faces: np.ndarray, topo: EdgeTopology | None = None) -> np.ndarray:
     """(m, 3) int64: the face across each face edge, -1 on a boundary.
 
     On a non-manifold edge (more than two faces) one of the other faces is given.
+    ``topo``: the faces' :func:`edge_topology`, when the caller has it already.
     """
     faces = np.asarray(faces, dtype=np.int64)
     m = len(faces)
-    topo = edge_topology(faces)
+    topo = edge_topology(faces) if topo is None else topo
     edge_of = topo.face_edges.reshape(-1)
     order = np.argsort(edge_of, kind="stable")
     sorted_edges = edge_of[order]

@@ -142,11 +142,13 @@ def face_pairs(garment: Garment) -> FacePairs:
     cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     dblarea = np.linalg.norm(cross, axis=1)
     fn = np.divide(cross, dblarea[:, None], out=np.zeros_like(cross), where=dblarea[:, None] > 0)
-    return _face_pairs(V, F, fn, dblarea, face_adjacency(F))
+    topo = edge_topology(F)
+    return _face_pairs(V, F, fn, dblarea, face_adjacency(F, topo), topo)
 
 
-def _face_pairs(V, F, fn, dblarea, adj) -> FacePairs:
-    """:func:`face_pairs` from the normalised vertices, face normals, doubled areas and face adjacency."""
+def _face_pairs(V, F, fn, dblarea, adj, topo) -> FacePairs:
+    """:func:`face_pairs` from the normalised vertices, face normals, doubled areas, face
+    adjacency and edge topology."""
     fi = np.repeat(np.arange(len(F)), 3)
     fj = adj.reshape(-1)
     once = (fj >= 0) & (fi < fj)
@@ -154,7 +156,6 @@ def _face_pairs(V, F, fn, dblarea, adj) -> FacePairs:
     length = np.linalg.norm(V[corner_b] - V[corner_a], axis=1)[once]
     i, j = fi[once], fj[once]
     dihedral = np.arccos(np.clip(np.einsum("ij,ij->i", fn[i], fn[j]), -1.0, 1.0))
-    topo = edge_topology(F)
     continuation = edge_continuation(V, topo.edges)[topo.face_edges.reshape(-1)[once]]
     return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum(), continuation)
 
@@ -284,7 +285,8 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     vn = vn_int / np.maximum(np.linalg.norm(vn_int, axis=1, keepdims=True), 1e-18)
 
     # Boundary edges: line measure per vertex (half of each adjacent rim edge's length).
-    adj = face_adjacency(F)
+    topo = edge_topology(F)
+    adj = face_adjacency(F, topo)
     corner_a, corner_b = F, np.roll(F, -1, axis=1)
     elen = np.linalg.norm(V[corner_b] - V[corner_a], axis=2)  # (m, 3) length of face edge k
     rim = adj < 0
@@ -376,7 +378,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     edge = np.concatenate([edge_nb, edge_self])
 
     # Undirected pairs (each once) for the coherence loss and the graph cut.
-    cut = _face_pairs(V, F, fn, dblarea, adj)
+    cut = _face_pairs(V, F, fn, dblarea, adj, topo)
     cluster, csrc, cdst, cedge = _clusters(cen, area, cut.pairs)
 
     return FaceGraph(

@@ -22,6 +22,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from garment_studio.mesh.topology import seam_line_edges
+
 # Potts weight relative to the data term; a boundary of relative length L costs LAMBDA * L.
 # Chosen by the pattern pieces, not the accuracy: on the network's output for the 28
 # corpus garments, LAMBDA from 0.004 to 0.064, 3 or 8 rings and CREASE_ANGLE from
@@ -42,27 +44,21 @@ MIN_PANEL_AREA = 0.004
 CREASE_ANGLE = 1.0
 
 
-# A cut along a seam line, a chain of mesh edges running on within SEAM_LINE_ANGLE
-# (see mesh.topology.edge_continuation), costs SEAM_LINE_FACTOR of a cut elsewhere,
-# so the boundary snaps to the panels' own mesh borders where the network puts it
+# A cut along a seam line (a chain of mesh edges running straight on, see
+# mesh.topology.edge_continuation) costs SEAM_LINE_FACTOR of a cut elsewhere, so
+# the boundary snaps to the panels' own mesh borders where the network puts it
 # near them.  Cached network output for the 28 corpus garments, garment type given
-# (test split / train): true seam length cut exactly 43.5 / 61.7 % without, 50.8 /
-# 70.8 % with 10 degrees and 0.1; accuracy 79.45 -> 79.83 / 89.24 -> 90.12 %.
-# A mesh where such chains are common (a regular grid) carries no such evidence:
-# above SEAM_LINE_COMMON of the edge length the cue is ignored (corpus meshes
-# 0.2-1.8 % at 6 degrees, remeshed copies 0.1-0.9 %).
-SEAM_LINE_ANGLE = np.deg2rad(10.0)
+# (test split / train): true seam length cut exactly 43.5 / 61.7 % without, 49.6 /
+# 68.1 % with 0.1 (10 degrees, reach 3; 50.8 / 70.8 % with reach 1, which remeshed
+# copies fool 10x as often); accuracy 79.45 -> 79.80 / 89.24 -> 89.61 %.
 SEAM_LINE_FACTOR = 0.1
-SEAM_LINE_COMMON = 0.05
 
 
 def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray, pair_continuation=None) -> np.ndarray:
     """(P,) Potts weight of each face pair: length, cheaper at creases and along seam lines."""
     w = pair_length / (1.0 + (pair_dihedral / CREASE_ANGLE) ** 2)
     if pair_continuation is not None and len(w):
-        line = np.asarray(pair_continuation) < SEAM_LINE_ANGLE
-        if pair_length[line].sum() < SEAM_LINE_COMMON * pair_length.sum():
-            w = np.where(line, SEAM_LINE_FACTOR * w, w)
+        w = np.where(seam_line_edges(pair_continuation, pair_length), SEAM_LINE_FACTOR * w, w)
     return w
 
 

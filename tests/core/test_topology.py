@@ -84,7 +84,7 @@ def test_seam_lines_run_straight_on_and_other_edges_seldom_do():
     seam = np.isclose(g.vertices[:, 0], 0.5)
     inner = topo.face_count == 2
     on_seam = seam[topo.edges].all(axis=1) & inner
-    # The seam's end edges turn into the hem at 90 degrees (and an edge's value covers the
-    # edges it runs on into, so two at each end); all others run straight on.
-    assert on_seam.sum() == 30 and (turn[on_seam] < 1.0).sum() == 26
+    # The seam's end edges turn into the hem at 90 degrees, which the edges up to
+    # SEAM_LINE_REACH (3) along the chain see too: all others run straight on.
+    assert on_seam.sum() == 30 and (turn[on_seam] < 1.0).sum() == 30 - 2 * (1 + 3)
     assert np.mean(turn[inner & ~on_seam] < 6.0) < 0.02
