@@ -755,21 +755,36 @@ def _hold_bent(fits: dict, hold: bool) -> dict:
     return out
 
 
-def _release_costly_bent(system: System, fits: dict, stage1: np.ndarray, Z: np.ndarray) -> dict | None:
-    """``fits`` with held ``guarded`` lines of every panel whose stretch D in layout ``Z``
-    rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` left free
-    (None when no panel's did).  Only panels that hold such lines are measured.
+def _held_seam_neighbours(system: System) -> dict[int, set[int]]:
+    """Panel index -> the other panels it shares a seam with whose length is held (the
+    latest seam decision, see _seam_length_rows): only those pass a side's length on."""
+    free = system.cache.get("free_seams", set())
+    out: dict[int, set[int]] = {i: set() for i in range(len(system.panels))}
+    for e in system.seam_pairs:
+        ia, ib = e["panels"]
+        if ia != ib and (system.panels[ia].name, e["a"][1].name) not in free:
+            out[ia].add(ib)
+            out[ib].add(ia)
+    return out
 
-    Where such a panel holds lines bent past STRAIGHT_LIMIT (Toggles.bent), only those
-    go, else those of the panels sewn to it; a second round (see solve) releases the
-    others if the panel is still over.  Before the sewn panels' lines were released,
-    turning the toggle on in a warm re-solve freed a line the default holds on 2 of
-    the 9 corpus t-shirts; now on none.
+
+def _release_costly_bent(
+    system: System, fits: dict, stage1: np.ndarray, Z: np.ndarray, sewn: dict[int, set[int]]
+) -> dict | None:
+    """``fits`` with held ``guarded`` lines left free where a panel's stretch D in layout
+    ``Z`` rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` (None
+    when no panel's did).  Measured are the panels that hold such lines and those sewn
+    (``sewn``: see _held_seam_neighbours) to a panel holding lines bent past STRAIGHT_LIMIT.
+
+    For each panel over the limit one group goes per round (see solve, at most three):
+    its own lines bent past STRAIGHT_LIMIT (Toggles.bent), else those of the panels sewn
+    to it (a held seam passes a straightened side's new length on: on a warm re-solve of
+    tshirt_1001_001 the back's straightened sides stretched the front from 1.3x to 2.0x
+    its stage-1 D), else its other guarded lines.  Before the sewn panels' lines were
+    released, turning the toggle on in a warm re-solve freed a line the default holds
+    on 2 of the 9 corpus t-shirts; now on none.
     """
     from garment_studio.flatten.metrics import stretch_D
-
-    out = dict(fits)
-    released = False
 
     def held_lines(p, bent_only=False):
         return {
@@ -778,26 +793,25 @@ def _release_costly_bent(system: System, fits: dict, stage1: np.ndarray, Z: np.n
             if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f and (not bent_only or "bent" in f)
         }
 
-    sewn_to = {i: set() for i in range(len(system.panels))}
-    for e in system.seam_pairs:
-        ia, ib = e["panels"]
-        sewn_to[ia].add(ib)
-        sewn_to[ib].add(ia)
+    holds_bent = {i for i, p in enumerate(system.panels) if held_lines(p, bent_only=True)}
+    out = dict(fits)
+    released = False
     for i, p in enumerate(system.panels):
         held = held_lines(p)
-        if not held:
+        neighbours_bent = sorted(sewn.get(i, set()) & holds_bent)
+        if not held and not neighbours_bent:
             continue
         block = slice(p.offset, p.offset + p.n)
         before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
-        # The bent lines go first: this panel's, else those of the panels sewn to it (a
-        # held seam passes their new length on: on a warm re-solve of tshirt_1001_001 the
-        # back's straightened sides stretched the front from 1.3x to 2.0x its stage-1 D).
-        release = [(p, held_lines(p, bent_only=True))]
-        if not release[0][1]:
-            release = [(q, lines) for j in sorted(sewn_to[i]) if (lines := held_lines(q := system.panels[j], True))]
-        for q, lines in release or [(p, held)]:
+        if i in holds_bent:
+            release = [(p, held_lines(p, bent_only=True))]
+        elif neighbours_bent:
+            release = [(system.panels[j], held_lines(system.panels[j], bent_only=True)) for j in neighbours_bent]
+        else:
+            release = [(p, held)]
+        for q, lines in release:
             for name, fit in lines.items():
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
                 out[(q.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
@@ -1951,9 +1965,9 @@ def solve(
         Z, e = step(Z)
         if it < n2 - 1:
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
-    # At most two rounds: the lines bent past STRAIGHT_LIMIT go first (see _release_costly_bent).
-    for _ in range(2 if stage1 is not None else 0):
-        released = _release_costly_bent(system, fits, stage1, Z)
+    # At most three rounds: the lines bent past STRAIGHT_LIMIT go first (see _release_costly_bent).
+    for _ in range(3 if stage1 is not None else 0):
+        released = _release_costly_bent(system, fits, stage1, Z, _held_seam_neighbours(system) if seam_rows else {})
         if released is None:
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)

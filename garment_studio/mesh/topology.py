@@ -64,11 +64,12 @@ def edge_topology(faces: np.ndarray) -> EdgeTopology:
 
 # A chain of mesh edges is a seam line where every edge within SEAM_LINE_REACH
 # edges along it runs on within SEAM_LINE_ANGLE (see edge_continuation).  A mesh
-# where such chains are common (a regular grid) tells no seam apart: above
-# SEAM_LINE_COMMON of the edge length none counts (corpus meshes 0.4-3.8 %).
+# where such chains are common (a regular grid, over 60 %) tells no seam apart: above
+# SEAM_LINE_COMMON of the edge length none counts.  Corpus meshes: up to 3.8 %, a
+# share that grows as a mesh gets coarser (seam length over all edge length).
 SEAM_LINE_ANGLE = np.deg2rad(10.0)
 SEAM_LINE_REACH = 3
-SEAM_LINE_COMMON = 0.05
+SEAM_LINE_COMMON = 0.25
 
 
 def seam_line_edges(continuation: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -94,8 +95,8 @@ def edge_continuation(
     below 10 degrees with reach 1 / 3: 12-85 / 3-78 % of the seam edges,
     0.2-1.7 / 0.0-0.2 % of the others; on remeshed copies (decimated, then
     subdivided, which leaves pairs of collinear edges) 1.3-3.8 / 0.0-0.3 % of
-    all.  Only the first ``max_degree`` edges of a vertex are compared
-    (bounded work on fans).
+    all.  At a vertex an edge is compared with at most ``max_degree`` - 1 of
+    the others (bounded work on fans).
     """
     V = np.asarray(vertices, dtype=np.float64)
     E = np.asarray(edges, dtype=np.int64)
@@ -117,19 +118,22 @@ def edge_continuation(
     best_cos = np.full(len(inc_v), -1.0)
     best_next = np.arange(len(inc_v))  # incidence (same vertex) of the straightest continuation
     for k in range(1, min(int(degree.max()), max_degree)):
-        j = start + (rank + k) % degree
+        # Only the vertices with more than k edges have a k-th other edge: a fan of
+        # many edges costs its own incidences, not every vertex's.
+        i = np.flatnonzero(degree > k)
+        j = start[i] + (rank[i] + k) % degree[i]
         # Coming in along edge i (direction -away_i), going out along edge j (away_j).
-        cos = -np.einsum("ij,ij->i", away, away[j])
-        better = (k < degree) & (cos > best_cos)
-        best_cos = np.where(better, cos, best_cos)
-        best_next = np.where(better, j, best_next)
+        cos = -np.einsum("ij,ij->i", away[i], away[j])
+        better = cos > best_cos[i]
+        best_cos[i[better]] = cos[better]
+        best_next[i[better]] = j[better]
     turn = np.arccos(np.clip(best_cos, -1.0, 1.0))
-    own = np.zeros(ne)
-    np.maximum.at(own, inc_e, turn)
-    # The incidence of the same edge at its other vertex.
+    # Sorted incidence of the original incidence u (edge u % ne at end u // ne), and
+    # the incidence of the same edge at its other vertex.
     position = np.empty(len(inc_v), dtype=np.int64)
     position[order] = np.arange(len(inc_v))
     opposite = position[(order + ne) % (2 * ne)]
+    own = np.maximum(turn[position[:ne]], turn[position[ne:]])
     along = own.copy()
     # Walk the chain ``reach`` edges on from both ends of every edge.
     at = np.arange(len(inc_v))

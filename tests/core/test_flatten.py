@@ -463,7 +463,6 @@ def _within_stretch_guard(system, step) -> bool:
 
 
 @pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
-@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 def test_straighten_bent_holds_every_straight_segment_on_its_line():
     """By default a straight side the drape bends by more than STRAIGHT_LIMIT is left free;
     ``Toggles(bent=True)`` holds it (held lines end on their chord: the line normals are refitted
