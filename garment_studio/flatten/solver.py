@@ -756,8 +756,8 @@ def _hold_bent(fits: dict, hold: bool) -> dict:
 
 
 def _held_seam_neighbours(system: System) -> dict[int, set[int]]:
-    """Panel index -> the other panels it shares a seam with whose length is held (the
-    latest seam decision, see _seam_length_rows): only those pass a side's length on."""
+    """Panel index -> the other panels sewn to it by seams whose length is held (this
+    solve's seams, see _seam_length_rows): only those pass a side's length on."""
     free = system.cache.get("free_seams", set())
     out: dict[int, set[int]] = {i: set() for i in range(len(system.panels))}
     for e in system.seam_pairs:
@@ -774,11 +774,11 @@ def _release_costly_bent(
     """``fits`` with held ``guarded`` lines left free where a panel's stretch D in layout
     ``Z`` rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` (None
     when no panel's did).  Measured are the panels that hold such lines and those sewn
-    (``sewn``: see _held_seam_neighbours) to a panel holding lines bent past STRAIGHT_LIMIT.
+    (``sewn``: see _held_seam_neighbours) to a held line bent past STRAIGHT_LIMIT.
 
     For each panel over the limit one group goes per round (see solve, at most three):
-    its own lines bent past STRAIGHT_LIMIT (Toggles.bent), else those of the panels sewn
-    to it (a held seam passes a straightened side's new length on: on a warm re-solve of
+    its own lines bent past STRAIGHT_LIMIT (Toggles.bent), else such lines of the panels
+    sewn to it (a held seam passes a straightened side's new length on: on a warm re-solve of
     tshirt_1001_001 the back's straightened sides stretched the front from 1.3x to 2.0x
     its stage-1 D), else its other guarded lines.  Before the sewn panels' lines were
     released, turning the toggle on in a warm re-solve freed a line the default holds
@@ -793,24 +793,23 @@ def _release_costly_bent(
             if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f and (not bent_only or "bent" in f)
         }
 
-    holds_bent = {i for i, p in enumerate(system.panels) if held_lines(p, bent_only=True)}
     out = dict(fits)
     released = False
     for i, p in enumerate(system.panels):
         held = held_lines(p)
-        neighbours_bent = sorted(sewn.get(i, set()) & holds_bent)
+        # All of a sewn neighbour's bent lines, not only those on the shared seam: a line
+        # straightened elsewhere reshapes the neighbour and so its seam sides (releasing
+        # only the seam's own lines left the 2 t-shirts below losing a default line again).
+        sewn_panels = [system.panels[j] for j in sorted(sewn.get(i, set()))]
+        neighbours_bent = [(q, lines) for q in sewn_panels if (lines := held_lines(q, bent_only=True))]
         if not held and not neighbours_bent:
             continue
         block = slice(p.offset, p.offset + p.n)
         before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
-        if i in holds_bent:
-            release = [(p, held_lines(p, bent_only=True))]
-        elif neighbours_bent:
-            release = [(system.panels[j], held_lines(system.panels[j], bent_only=True)) for j in neighbours_bent]
-        else:
-            release = [(p, held)]
+        own_bent = held_lines(p, bent_only=True)
+        release = [(p, own_bent)] if own_bent else neighbours_bent or [(p, held)]
         for q, lines in release:
             for name, fit in lines.items():
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
@@ -1341,6 +1340,10 @@ class _Factor:
         """(Re)build the seam-length rows and their Woodbury factors; free segments'
         directions from layout ``Z`` (None: the stage-1 layout)."""
         rows, wl = _seam_length_rows(system, weights, fits, toggles, Z, self.pinned_panels, reuse)
+        # Which seams these rows hold: put back into system.cache when this factor is
+        # reused from the cache (see _factor), so the stretch guard and the result
+        # read this solve's seams, not those of the last solve that built rows.
+        self.seam_cache = {k: system.cache.get(k) for k in ("seam_problems", "free_seams", "held_seams")}
         if rows is not None and rows.shape[0] and self.Cn is not None:
             n = system.n_unknowns
             Ct = rows.T.toarray()  # (2n, r)
@@ -1792,6 +1795,8 @@ def _factor(system: System, weights: Weights, toggles: Toggles, fits, stage: int
         if len(cache) > 8:
             cache.clear()
         cache[key] = _Factor(system, weights, toggles, fits, stage, pinned)
+    elif getattr(cache[key], "seam_cache", None):
+        system.cache.update({k: v for k, v in cache[key].seam_cache.items() if v is not None})
     return cache[key]
 
 

@@ -117,6 +117,23 @@ def test_without_pins_the_corner_stays(skirt, skirt_psg):
     assert np.linalg.norm(step.uv[dragged] - base.uv[dragged]) < 2.0
 
 
+def test_after_a_pinned_solve_the_seams_are_the_unpinned_ones_again(skirt, skirt_psg):
+    # A pinned solve leaves the seams of its pinned panel free; an unpinned warm re-solve
+    # that reuses a cached factor must report (and guard with) its own seams, not those.
+    system = prepare(skirt, skirt_psg)
+    base = run(system)
+    held = list(system.cache["held_seams"])
+    warm = run(system, start=base)
+    i = int(np.argmax([p.area for p in system.panels]))
+    pins, _, _ = _drag(system, warm, i, 15.0)
+    unknowns, _ = edits.pin_unknowns(system, pins)
+    run(system, start=warm, pins=unknowns)
+    assert len(system.cache["held_seams"]) < len(held)
+    run(system, start=warm)
+    assert len(system.cache["held_seams"]) == len(held)
+    assert not [n for n in system.cache["seam_problems"] if "pinned" in n]
+
+
 def test_pins_are_validated_and_stale_pins_reported(skirt, skirt_psg):
     system = prepare(skirt, skirt_psg)
     with pytest.raises(ValueError, match="pins"):
