@@ -786,29 +786,25 @@ def _release_costly_bent(
     """
     from garment_studio.flatten.metrics import stretch_D
 
-    def held_lines(p, bent_only=False):
-        return {
-            s.name: f
-            for s in p.segments
-            if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f and (not bent_only or "bent" in f)
-        }
+    def held_lines(p):
+        return {s.name: f for s in p.segments if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f}
 
+    held_of = [held_lines(p) for p in system.panels]
+    bent_of = [{k: f for k, f in held.items() if "bent" in f} for held in held_of]
     out = dict(fits)
     released = False
     for i, p in enumerate(system.panels):
-        held = held_lines(p)
+        held, own_bent = held_of[i], bent_of[i]
         # All of a sewn neighbour's bent lines, not only those on the shared seam: a line
         # straightened elsewhere reshapes the neighbour and so its seam sides (releasing
         # only the seam's own lines left the 2 t-shirts below losing a default line again).
-        sewn_panels = [system.panels[j] for j in sorted(sewn.get(i, set()))]
-        neighbours_bent = [(q, lines) for q in sewn_panels if (lines := held_lines(q, bent_only=True))]
+        neighbours_bent = [(system.panels[j], bent_of[j]) for j in sorted(sewn.get(i, set())) if bent_of[j]]
         if not held and not neighbours_bent:
             continue
         block = slice(p.offset, p.offset + p.n)
         before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
-        own_bent = held_lines(p, bent_only=True)
         release = [(p, own_bent)] if own_bent else neighbours_bent or [(p, held)]
         for q, lines in release:
             for name, fit in lines.items():
@@ -1333,6 +1329,7 @@ class _Factor:
         # with the Woodbury identity (one extra solve per seam, once per factorisation).
         # Built on first use by the solve (see SEAM_LATE), not here.
         self.L_rows = None
+        self.seam_cache = None  # which seams L_rows hold (see set_length_rows)
         self.seam_wanted = stage == 2 and fits is not None and toggles.seam and weights.sym > 0
         self.seconds = time.perf_counter() - t0
 
@@ -1795,7 +1792,7 @@ def _factor(system: System, weights: Weights, toggles: Toggles, fits, stage: int
         if len(cache) > 8:
             cache.clear()
         cache[key] = _Factor(system, weights, toggles, fits, stage, pinned)
-    elif getattr(cache[key], "seam_cache", None):
+    elif cache[key].seam_cache:
         system.cache.update({k: v for k, v in cache[key].seam_cache.items() if v is not None})
     return cache[key]
 
@@ -1940,6 +1937,7 @@ def solve(
         fits = new_fits
         system.cache["fits"] = system.cache["solved_fits"] = fits
         system.cache["fits_id"] += 1
+        system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]
         fac2 = _factor(system, weights, toggles, fits, 2, system.cache["fits_id"], pin_ids)
         if seam_rows and fac2.L_rows is None:
             fac2.set_length_rows(system, weights, fits, toggles, Z, reuse=True)
@@ -1977,7 +1975,6 @@ def solve(
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         refactor(released)
-        system.cache["fit_problems"] = [f["skip"] for f in fits.values() if "skip" in f]
         for it in range(WARM_ITERATIONS):
             Z, e = step(Z)
             if it < WARM_ITERATIONS - 1:

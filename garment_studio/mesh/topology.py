@@ -136,10 +136,10 @@ def edge_continuation(
     own = np.maximum(turn[position[:ne]], turn[position[ne:]])
     along = own.copy()
     # Walk the chain ``reach`` edges on from both ends of every edge.
-    at = np.arange(len(inc_v))
+    at = position.copy()  # the walker that set out from each edge's end (original order)
     for _ in range(reach):
         at = opposite[best_next[at]]
-        np.maximum.at(along, inc_e, own[inc_e[at]])
+        along = np.maximum(along, np.maximum(own[inc_e[at[:ne]]], own[inc_e[at[ne:]]]))
     return along
 
 

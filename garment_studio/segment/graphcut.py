@@ -242,7 +242,7 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None):
     if allowed is None:
         allowed = np.flatnonzero(prob.max(axis=0) > 0)
     pairs = graph.pairs
-    weights = pair_weights(graph.pair_length, graph.pair_dihedral, getattr(graph, "pair_continuation", None))
+    weights = pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation)
     # Area-weighted data cost; scaled by m so that numbers stay near 1 per face.
     cost = -np.log(np.clip(prob, 1e-6, 1.0)) * (graph.area[:, None] * m)
     zone = transition_zone(labels, pairs, rings)
