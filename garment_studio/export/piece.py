@@ -689,14 +689,18 @@ def mirrored_pairs(pieces: list[Piece], rtol: float = 0.03) -> list[tuple[str, s
     return pairs
 
 
-def _straight_enough(points: np.ndarray, share: float = 0.005) -> float:
-    """How far (mm) a polyline strays from its chord, and whether that is within ``share`` of its length."""
+def chord_deviation(points: np.ndarray) -> float:
+    """How far (mm) a polyline strays from the chord between its ends."""
     chord = points[-1] - points[0]
-    length = float(np.linalg.norm(chord))
-    u = chord / max(length, 1e-12)
+    u = chord / max(float(np.linalg.norm(chord)), 1e-12)
     rel = points - points[0]
-    dev = float(np.abs(u[0] * rel[:, 1] - u[1] * rel[:, 0]).max())
-    return dev, dev <= max(0.5, share * length)
+    return float(np.abs(u[0] * rel[:, 1] - u[1] * rel[:, 0]).max())
+
+
+def _straight_enough(points: np.ndarray, share: float = 0.005) -> tuple[float, bool]:
+    """How far (mm) a polyline strays from its chord, and whether that is within ``share`` of its length."""
+    dev = chord_deviation(points)
+    return dev, dev <= max(0.5, share * float(np.linalg.norm(points[-1] - points[0])))
 
 
 def fold_candidates(pieces: list[Piece]) -> list[tuple[str, str]]:

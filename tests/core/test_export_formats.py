@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shapely.geometry import Polygon
 
 from garment_studio.export.adapter import load_pieces, pieces_from_pattern
 from garment_studio.export.api import ExportOptions, export_pattern, prepare_pieces, render
@@ -407,6 +408,23 @@ def test_garmentcode_json_from_polyline_curves():
         assert all(0 <= d["edge"] < len(panels[d["panel"]]["edges"]) for d in st)
     n_seams = sum(1 for p in pieces for s in p.segments if s.partner) // 2
     assert len(out["pattern"]["stitches"]) >= n_seams
+
+
+def test_garmentcode_json_keeps_a_bent_line_the_flattening_left_free():
+    # A segment the template calls straight but the flattening left free bends: the
+    # GarmentCode file must follow it (a straight edge cut 40-150 mm off corpus pieces).
+    from garment_studio.flatten.pattern_file import Pattern
+
+    piece = _flat_piece("front", [[-250, 0], [250, 0], [220, 400], [-220, 400]], {})
+    verts = piece.vertices.copy()
+    hem = np.asarray(piece.segment("hem").vertices)
+    x = verts[hem, 0]
+    verts[hem, 1] -= 30.0 * (1 - (x / 250.0) ** 2)  # bows 30 mm down, corners in place
+    pieces = pieces_from_pattern(Pattern(pieces=(dataclasses.replace(piece, vertices=verts),), seams=(), source=None))
+    assert pieces[0].segment("hem").kind == "curve"
+    assert [s.kind for s in pieces[0].segments].count("straight") == 3
+    back = pieces_from_spec(spec_from_pieces(pieces))[0]
+    assert Polygon(sew_line(back)).hausdorff_distance(Polygon(sew_line(pieces[0]))) < 1.0
 
 
 def test_check_spec_finds_structural_problems():
