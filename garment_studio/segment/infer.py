@@ -119,12 +119,14 @@ def detect_category(prob: np.ndarray, card: dict, area: np.ndarray) -> str:
 
 
 def mirror_map(card: dict) -> np.ndarray | None:
-    """(C,) class index of every class in the mirror image, from the card (None for older cards)."""
+    """(C,) class index of every class in the mirror image, -1 where the training
+    garments never showed it (see :func:`~garment_studio.segment.train.majority_mirror_map`);
+    None for cards without one."""
     names = card.get("mirror_classes")
     if not names:
         return None
     index = {c: i for i, c in enumerate(card["classes"])}
-    return np.array([index[c] for c in names], dtype=np.int64)
+    return np.array([index[c] if c is not None else -1 for c in names], dtype=np.int64)
 
 
 def network_probabilities(net, graph, with_category: bool = False, mirror: np.ndarray | None = None):
@@ -147,7 +149,11 @@ def network_probabilities(net, graph, with_category: bool = False, mirror: np.nd
             from garment_studio.segment.features import transform_graph
 
             prob_m, cat_m = _run_network(net, transform_graph(graph, 0.0, mirror=True))
-            prob = 0.5 * (prob + prob_m[:, mirror])
+            # A class whose mirror image is unknown keeps the garment's own output:
+            # averaged with whatever class the mirror shows (a many-panel skirt's panel
+            # k mirrors to another number), it would lose half its probability.
+            known = mirror >= 0
+            prob = np.where(known, 0.5 * (prob + prob_m[:, np.where(known, mirror, 0)]), prob)
             prob /= prob.sum(axis=1, keepdims=True)
             cat = None if cat is None else 0.5 * (cat + cat_m)
     finally:

@@ -115,7 +115,9 @@ def majority_mirror_map(samples, n_classes: int) -> np.ndarray:
     """(C,) the class every class becomes in the left/right mirror image, by majority over training garments.
 
     Used at inference to average the network's output over the garment and its
-    mirror image; classes never seen mirrored map to themselves.
+    mirror image; classes never seen mirrored are -1 and left out of the average.
+    That is every numbered panel of a many-panel skirt: its mirror image is another
+    number, which depends on the panel count, so no garment maps consistently.
     """
     votes = np.zeros((n_classes, n_classes))
     seen = set()
@@ -125,7 +127,7 @@ def majority_mirror_map(samples, n_classes: int) -> np.ndarray:
         seen.add(s.name)
         present = np.unique(s.labels)
         votes[present, s.mirror_map[present]] += 1
-    return np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), np.arange(n_classes))
+    return np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), -1)
 
 
 def category_loop_counts(items) -> dict[str, list[int]]:
@@ -267,7 +269,7 @@ def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=No
             "categories": categories,
             "category_classes": {c: sorted(classes[i] for i in v) for c, v in sorted(category_classes.items())},
             "category_loops": {c: sorted(v) for c, v in sorted(category_loops.items())},
-            "mirror_classes": [classes[k] for k in majority_mirror_map(samples, len(classes))],
+            "mirror_classes": [classes[k] if k >= 0 else None for k in majority_mirror_map(samples, len(classes))],
             "training": {
                 "garments": [it.name for it in items],
                 "designs": sorted({it.design for it in items}),

@@ -11,6 +11,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus  # noqa: E402
 from garment_studio.mesh.io import read_mesh  # noqa: E402
 from garment_studio.pattern.labels import canonical_labels  # noqa: E402
 from garment_studio.resources import SAMPLES  # noqa: E402
@@ -309,11 +310,17 @@ def test_mirror_average_is_mirror_equivariant(skirt):
     # the shipped card swaps left and right (learnt from the training garments' own geometry)
     assert names[mirror[names.index("torso_front_left")]] == "torso_front_right"
     assert names[mirror[names.index("pants_back_right")]] == "pants_back_left"
-    assert (mirror[mirror] == np.arange(len(names))).all()  # an involution
+    known = mirror >= 0
+    assert (mirror[mirror[known]] == np.flatnonzero(known)).all()  # an involution
+    # a many-panel skirt's numbered panels mirror to other numbers depending on the count
+    assert mirror[names.index("skirt_panel_0")] == -1
     graph = face_graph_features(skirt)
     p = network_probabilities(net, graph, mirror=mirror)
     p_mirrored = network_probabilities(net, transform_graph(graph, 0.0, mirror=True), mirror=mirror)
-    assert np.allclose(p_mirrored, p[:, mirror], atol=1e-6)
+    # classes with a known mirror image: the same distribution up to the unknown classes' share
+    a, b = p_mirrored[:, known], p[:, mirror[known]]
+    assert np.allclose(a / a.sum(axis=1, keepdims=True), b / b.sum(axis=1, keepdims=True), atol=1e-6)
+    assert (p_mirrored.argmax(axis=1) == mirror[p.argmax(axis=1)]).mean() > 0.999
     # without the average the network alone is not equivariant (else the average would be pointless)
     q = network_probabilities(net, graph)
     q_mirrored = network_probabilities(net, transform_graph(graph, 0.0, mirror=True))
@@ -330,3 +337,23 @@ def test_an_unsure_garment_type_is_reported(skirt, monkeypatch):
     assert any(n.startswith("unsure of the garment type (skirt") for n in unsure.notes), unsure.notes
     # a type the user chose is not second-guessed
     assert not any("unsure" in n for n in infer.segment(skirt, category="skirt").notes)
+
+
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+def test_mirror_average_keeps_the_panels_of_a_many_panel_skirt():
+    """A many-panel skirt's panel k mirrors to another number (which depends on the panel
+    count), so those classes are left out of the average instead of mixed with
+    themselves mirrored (which took the shipped model from 97 to 41 % on skirt_2001_002,
+    one of its training garments: this checks the average, not generalisation)."""
+    from garment_studio.segment.infer import segment
+    from garment_studio.segment.train import class_labels
+
+    gored = [cg for cg in iter_corpus(category="skirt") if "skirt_panel_1" in set(cg.load().label_names)]
+    if not gored:
+        pytest.skip("no many-panel skirt in the corpus")
+    g = min(gored, key=lambda c: c.mesh_path.stat().st_size).load()
+    result = segment(g, category="skirt")
+    classes = load_model(DEFAULT_MODEL)[1]["classes"]
+    names = np.asarray(result.names)[result.labels]
+    truth = np.asarray(classes)[class_labels(g, classes)]
+    assert np.sum(g.face_areas[names == truth]) > 0.9 * g.face_areas.sum()
