@@ -6,12 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from garment_studio.export.piece import ExportError, Piece, Placement, Segment, chord_deviation, make_dart, oriented
-
-# A pattern segment called straight is exported as a curve when it strays farther
-# than this from its chord: the straightness target (held lines end within
-# 0.02 mm, lines left free bend by 2.5 % of their length or more).
-STRAIGHT_TOLERANCE_MM = 0.5
+from garment_studio.export.piece import ExportError, Piece, Placement, Segment, make_dart, oriented
 
 
 def placement_from_3d(points_2d: np.ndarray, points_3d: np.ndarray) -> Placement:
@@ -71,17 +66,11 @@ def pieces_from_pattern(
             rev = s.reversed_partner
             if partner is None and (p.name, s.name) in seams:
                 partner, rev = seams[(p.name, s.name)]
-            points = p.vertices[s.vertices]
-            kind = s.kind
-            if kind == "straight" and len(points) > 2 and chord_deviation(points) > STRAIGHT_TOLERANCE_MM:
-                # A line the flattening left free bends (see the pattern's problems):
-                # a straight edge in a GarmentCode file would cut the piece off its outline.
-                kind = "curve"
             segs.append(
                 Segment(
                     name=s.name,
-                    points=points,
-                    kind=kind,
+                    points=p.vertices[s.vertices],
+                    kind=s.kind,
                     open_edge=bool(s.open_edge) and partner is None,
                     fold=p.fold == s.name,
                     partner=None if p.fold == s.name else partner,

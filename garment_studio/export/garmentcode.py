@@ -33,6 +33,7 @@ from garment_studio.export.piece import (
     Piece,
     Placement,
     Segment,
+    chord_deviation,
     grain_line,
     make_dart,
     oriented,
@@ -215,13 +216,26 @@ def _with_darts(piece: Piece) -> Piece:
 # --------------------------------------------------------------------------- write
 
 
-def _split_counts(pieces: list[Piece], tol: float) -> dict[tuple[str, str], int]:
+def _curved(pieces: list[Piece], tol: float) -> set[tuple[str, str]]:
+    """The segments written as curves: the curves, and the lines straying more than ``tol``
+    mm from their chords (a flattening leaves a bent line free; a straight edge would cut
+    the piece off its outline).  A straight side sewn to a curve stays straight, as in
+    GarmentCode's own patterns."""
+    return {
+        (p.name, s.name)
+        for p in pieces
+        for s in p.segments
+        if s.kind == "curve" or (len(s.points) > 2 and chord_deviation(s.points) > tol)
+    }
+
+
+def _split_counts(pieces: list[Piece], tol: float, curved: set) -> dict[tuple[str, str], int]:
     """How many cubic edges each curve needs to stay within ``tol`` mm; both sides of a seam get the same count."""
     need: dict[tuple[str, str], int] = {}
     for p in pieces:
         for s in p.segments:
             k = 1
-            if s.kind == "curve" and s.arc is None and not (s.beziers is not None and len(s.beziers) == 1):
+            if (p.name, s.name) in curved and s.arc is None and not (s.beziers is not None and len(s.beziers) == 1):
                 # at most 16 cubics, each fitted to at least 4 points
                 k_max = max(1, min(16, (len(s.points) - 1) // 3))
                 while True:
@@ -261,16 +275,18 @@ def _split_polyline(points: np.ndarray, k: int) -> list[np.ndarray]:
 def spec_from_pieces(pieces: list[Piece], tol: float = 0.5) -> dict:
     """A GarmentCode specification of the pieces (cm, relative curvature).
 
-    Straight segments are straight edges; a circle arc stays a ``circle`` edge;
-    every other curve is a ``cubic`` edge (its exact Bezier when known, else a
-    least-squares fit), split into several edges, on both sides of its seam
-    alike, where one cubic would stray more than ``tol`` mm.  Seams become
-    ``stitches``, each piece's :class:`Placement` its translation and rotation.
+    Straight segments are straight edges (unless they stray more than ``tol`` mm from
+    their chords); a circle arc stays a ``circle`` edge; every other curve is a
+    ``cubic`` edge (its exact Bezier when known, else a least-squares fit), split
+    into several edges, on both sides of its seam alike, where one cubic would stray
+    more than ``tol`` mm.  Seams become ``stitches``, each piece's
+    :class:`Placement` its translation and rotation.
     """
     if not pieces:
         raise ExportError("the pattern has no pieces")
     cm = 0.1
-    need = _split_counts(pieces, tol)
+    curved = _curved(pieces, tol)
+    need = _split_counts(pieces, tol, curved)
     edge_ids: dict[tuple[str, str], list[int]] = {}
     panels = {}
     for p in pieces:
@@ -285,7 +301,7 @@ def spec_from_pieces(pieces: list[Piece], tol: float = 0.5) -> dict:
                 verts.append(part[0])
                 edge: dict = {"endpoints": [start_idx, None]}
                 a, b = part[0], part[-1]
-                if s.kind == "curve":
+                if (p.name, s.name) in curved:
                     if s.arc is not None:
                         edge["curvature"] = {
                             "type": "circle",

@@ -412,19 +412,22 @@ def test_garmentcode_json_from_polyline_curves():
 
 def test_garmentcode_json_keeps_a_bent_line_the_flattening_left_free():
     # A segment the template calls straight but the flattening left free bends: the
-    # GarmentCode file must follow it (a straight edge cut 40-150 mm off corpus pieces).
+    # GarmentCode file must follow it (a straight edge cut 40-150 mm off corpus pieces),
+    # while a line within 0.5 mm of its chord stays a straight edge.
     from garment_studio.flatten.pattern_file import Pattern
 
-    piece = _flat_piece("front", [[-250, 0], [250, 0], [220, 400], [-220, 400]], {})
-    verts = piece.vertices.copy()
+    piece = _flat_piece("front", [[-250, 0], [250, 0], [220, 400], [-220, 400]], {}, n=12)
     hem = np.asarray(piece.segment("hem").vertices)
-    x = verts[hem, 0]
-    verts[hem, 1] -= 30.0 * (1 - (x / 250.0) ** 2)  # bows 30 mm down, corners in place
-    pieces = pieces_from_pattern(Pattern(pieces=(dataclasses.replace(piece, vertices=verts),), seams=(), source=None))
-    assert pieces[0].segment("hem").kind == "curve"
-    assert [s.kind for s in pieces[0].segments].count("straight") == 3
-    back = pieces_from_spec(spec_from_pieces(pieces))[0]
-    assert Polygon(sew_line(back)).hausdorff_distance(Polygon(sew_line(pieces[0]))) < 1.0
+    for bow, curved in ((30.0, True), (0.3, False)):
+        verts = piece.vertices.copy()
+        verts[hem, 1] -= bow * (1 - (verts[hem, 0] / 250.0) ** 2)  # corners stay
+        bent = Pattern(pieces=(dataclasses.replace(piece, vertices=verts),), seams=(), source=None)
+        pieces = pieces_from_pattern(bent)
+        spec = spec_from_pieces(pieces)
+        edges = spec["pattern"]["panels"]["front"]["edges"]
+        assert sum("curvature" in e for e in edges) == (1 if curved else 0)
+        back = pieces_from_spec(spec)[0]
+        assert Polygon(sew_line(back)).hausdorff_distance(Polygon(sew_line(pieces[0]))) < (0.5 if curved else 0.31)
 
 
 def test_check_spec_finds_structural_problems():
