@@ -153,7 +153,7 @@ def network_probabilities(net, graph, with_category: bool = False, mirror: np.nd
             # averaged with whatever class the mirror shows (a many-panel skirt's panel
             # k mirrors to another number), it would lose half its probability.
             known = mirror >= 0
-            prob = np.where(known, 0.5 * (prob + prob_m[:, np.where(known, mirror, 0)]), prob)
+            prob[:, known] = 0.5 * (prob[:, known] + prob_m[:, mirror[known]])
             prob /= prob.sum(axis=1, keepdims=True)
             cat = None if cat is None else 0.5 * (cat + cat_m)
     finally:

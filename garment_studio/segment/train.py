@@ -115,9 +115,11 @@ def majority_mirror_map(samples, n_classes: int) -> np.ndarray:
     """(C,) the class every class becomes in the left/right mirror image, by majority over training garments.
 
     Used at inference to average the network's output over the garment and its
-    mirror image; classes never seen mirrored are -1 and left out of the average.
-    That is every numbered panel of a many-panel skirt: its mirror image is another
-    number, which depends on the panel count, so no garment maps consistently.
+    mirror image.  A class is -1 (left out of the average) unless every training
+    garment that shows it mirrored agrees on its image: a many-panel skirt's panel k
+    mirrors to another number, which depends on the panel count.  (In the corpus
+    those garments give no mirror map at all: their mirrored centroids land in
+    other panels too often, see :func:`mirror_class_map`.)
     """
     votes = np.zeros((n_classes, n_classes))
     seen = set()
@@ -127,7 +129,8 @@ def majority_mirror_map(samples, n_classes: int) -> np.ndarray:
         seen.add(s.name)
         present = np.unique(s.labels)
         votes[present, s.mirror_map[present]] += 1
-    return np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), -1)
+    total = votes.sum(axis=1)
+    return np.where((total > 0) & (votes.max(axis=1) == total), votes.argmax(axis=1), -1)
 
 
 def category_loop_counts(items) -> dict[str, list[int]]:

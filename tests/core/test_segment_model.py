@@ -146,3 +146,23 @@ def test_proportion_warp_augmentation():
     assert np.isclose(np.ptp(y2[~above]), 1.5 * np.ptp(y[~above]))
     assert np.isclose(np.ptp(w.vertices[:, 0]), 1.2 * np.ptp(g.vertices[:, 0]))
     assert (w.labels == g.labels).all() and (w.faces == g.faces).all()
+
+
+def test_majority_mirror_map_keeps_only_unanimous_images():
+    from types import SimpleNamespace
+
+    from garment_studio.segment.train import majority_mirror_map
+
+    def sample(name, labels, mirror):
+        return SimpleNamespace(name=name, labels=np.asarray(labels), mirror_map=np.asarray(mirror))
+
+    samples = [
+        # classes 0 and 1 swap (left and right), 2 maps to itself
+        sample("a", [0, 1, 2], [1, 0, 2, 3, 4]),
+        sample("a", [0, 1, 2], [1, 0, 2, 3, 4]),  # a second variant of the same garment votes once
+        sample("b", [0, 1, 3], [1, 0, 2, 3, 4]),
+        # a numbered panel whose image depends on the garment: 3 -> 3 in b, 3 -> 4 in c
+        sample("c", [3, 4], [0, 1, 2, 4, 3]),
+        SimpleNamespace(name="d", labels=np.array([4]), mirror_map=None),  # asymmetric: no vote
+    ]
+    assert majority_mirror_map(samples, 6).tolist() == [1, 0, 2, -1, 3, -1]
