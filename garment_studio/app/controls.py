@@ -214,7 +214,7 @@ class FlattenPanel(QtWidgets.QGroupBox):
             box.setChecked(core.TOGGLE_DEFAULTS[name])
             if name == "straighten_bent":
                 box.setToolTip(
-                    "Also hold the straight sides that the drape bends by more than 5 %,\n"
+                    "Also hold the straight sides that the drape bends by 5-25 %,\n"
                     "except on pieces whose stretch that would raise by half.\n"
                     "Right when the template is this garment's own; where a template calls a\n"
                     "curved side straight it pulls the piece out of shape."

@@ -33,9 +33,9 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--straighten-bent",
         action="store_true",
-        help="hold every straight segment straight, also where the drape bends it, except on panels whose "
-        "stretch that raises by half (right when the template is the garment's own; by default such "
-        "segments are left free and reported)",
+        help="hold the straight segments straight also where the drape bends them (up to 25 %% of their "
+        "length), except on panels whose stretch that raises by half (right when the template is the "
+        "garment's own; by default such segments are left free and reported)",
     )
     parser.add_argument(
         "--mirror",

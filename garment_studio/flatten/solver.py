@@ -123,7 +123,7 @@ RESTART_ENERGY_SHARE = 0.5
 # (BENT_STRETCH_LIMIT) on lines bent past BENT_GUARD_FROM: 3.5 %: 94.9 % / 74.7 %,
 # mean truth rms 8.69 mm, D at most 1.89x ARAP's; 5 %: 94.0 % / 78.0 %, 8.63 mm,
 # 1.77x; 8 %: 93.2 % / 78.6 %, 8.58 mm, 1.94x (2.5 % unguarded: 8.75 mm, 1.76x).
-# Toggles.bent holds them all (guarded too).
+# Toggles.bent holds them all (guarded too), up to BENT_MAX.
 STRAIGHT_LIMIT = 0.05
 # Stage-2 iterations (shares of them) after which the held lines' directions are
 # refitted where the solve has turned them (see _refit_lines).
@@ -140,6 +140,19 @@ LINE_REFIT_TOL = 0.02  # mm
 # less converged than ARAP, and at 2.0 dress_1001_001's D reached 2.17x ARAP's.
 BENT_STRETCH_LIMIT = 1.5
 BENT_GUARD_FROM = 0.025
+# Lines bent past this share of their length are never straightened, Toggles.bent or
+# not.  Corpus, automatic templates: of the free "straight" segments, the 106 that are
+# straight in the true patterns bend at most 17.7 % in our flattening, 13 of the 51
+# curved ones more than 25 %; a circle tier's sides bent 46-57 % (skirt_1004_001), and
+# holding them sent a warm re-solve to D 2.6.
+BENT_MAX = 0.25
+# ... and a panel whose D rose past this multiple starts again from its stage-1 layout
+# (with the panels whose lines it released): ten more iterations do not undo a line
+# straightened against a 50 % bend (skirt_1004_001's tier stayed at D 0.13 from its
+# stage-1 0.006).  Corpus, automatic templates, straighten bent lines, with BENT_MAX:
+# mean truth rms 10.75 -> 8.13 mm, panels within 1.1x ARAP's 89.8 -> 94.5 %, flipped
+# triangles 6 -> 0; the default moves 0.02 mm (restarting every released panel: 0.04).
+BENT_RESTART_LIMIT = 3.0
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
 # ratio is reported beside the template's.
@@ -711,9 +724,15 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
-                    if bend > BENT_GUARD_FROM * length:
+                    if bend > BENT_MAX * length:
+                        fit["skip"] = (
+                            f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
+                            f"{bend:.1f} mm ({100 * bend / length:.1f} % of its length) after flattening, too far "
+                            "for a straight line (a curve the template calls straight?); it is not straightened"
+                        )
+                    elif bend > BENT_GUARD_FROM * length:
                         fit["guarded"] = f"by {bend:.1f} mm ({100 * bend / length:.1f} % of its length)"
-                    if bend > STRAIGHT_LIMIT * length:
+                    if BENT_MAX * length >= bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
                         fit["bent"] = (
@@ -770,11 +789,13 @@ def _held_seam_neighbours(system: System) -> dict[int, set[int]]:
 
 def _release_costly_bent(
     system: System, fits: dict, stage1: np.ndarray, Z: np.ndarray, sewn: dict[int, set[int]]
-) -> dict | None:
+) -> tuple[dict, set[int]] | None:
     """``fits`` with held ``guarded`` lines left free where a panel's stretch D in layout
     ``Z`` rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` (None
-    when no panel's did).  Measured are the panels that hold such lines and those sewn
-    (``sewn``: see _held_seam_neighbours) to a held line bent past STRAIGHT_LIMIT.
+    when no panel's did), with the panels to restart from ``stage1``: those whose D rose
+    past BENT_RESTART_LIMIT times, and the panels whose lines they released.  Measured
+    are the panels that hold such lines and those sewn (``sewn``: see
+    _held_seam_neighbours) to a held line bent past STRAIGHT_LIMIT.
 
     For each panel over the limit one group goes per round (see solve, at most three):
     its own lines bent past STRAIGHT_LIMIT (Toggles.bent), else such lines of the panels
@@ -793,6 +814,7 @@ def _release_costly_bent(
     bent_of = [{k: f for k, f in held.items() if "bent" in f} for held in held_of]
     out = dict(fits)
     released = False
+    restart: set[int] = set()
     for i, p in enumerate(system.panels):
         held, own_bent = held_of[i], bent_of[i]
         # All of a sewn neighbour's bent lines, not only those on the shared seam: a line
@@ -806,6 +828,10 @@ def _release_costly_bent(
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
         release = [(p, own_bent)] if own_bent else neighbours_bent or [(p, held)]
+        released = True
+        if after > BENT_RESTART_LIMIT * max(before, 1e-3):
+            restart.add(i)
+            restart.update(system.panel_index(q.name) for q, _ in release)
         for q, lines in release:
             for name, fit in lines.items():
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
@@ -814,8 +840,7 @@ def _release_costly_bent(
                     f"{fit['guarded']}; holding it straight raised the stretch D of panel {p.name!r} from "
                     f"{before:.4f} to {after:.4f}, so it is left free"
                 }
-                released = True
-    return out if released else None
+    return (out, restart) if released else None
 
 
 def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
@@ -1974,7 +1999,11 @@ def solve(
         if released is None:
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
-        refactor(released)
+        new_fits, restart = released
+        for i in restart:  # see BENT_RESTART_LIMIT
+            block = _panel_unknowns(system.panels[i])
+            Z[block] = stage1[block]
+        refactor(new_fits)
         for it in range(WARM_ITERATIONS):
             Z, e = step(Z)
             if it < WARM_ITERATIONS - 1:

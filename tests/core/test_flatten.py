@@ -509,3 +509,46 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
         warm = run(system, toggles=Toggles(bent=True), start=default)
         assert set(_free_straight(system)) <= free, cg.name
         assert _within_stretch_guard(system, warm), cg.name
+
+
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+def test_lines_bent_past_the_limit_are_never_straightened():
+    """A "straight" side bent past BENT_MAX (a circle tier's sides that an automatic
+    template calls straight) stays free with straighten bent lines on, and turning the
+    toggle on in a warm re-solve keeps every panel's stretch near the default's
+    (skirt_1004_001's tier went from D 0.006 to 2.6 when its 57 % bend was straightened)."""
+    from garment_studio.flatten.metrics import stretch_D
+    from garment_studio.flatten.solver import BENT_MAX
+    from garment_studio.pattern.psg import extract_psg
+
+    def too_bent(system):
+        """The straight segments bent past BENT_MAX in the layout the lines were fitted on."""
+        X = system.cache["fit_layout"]
+        out = []
+        for p in system.panels:
+            for seg in p.segments:
+                pts = X[p.offset + seg.verts]
+                chord = pts[-1] - pts[0]
+                length = np.linalg.norm(chord)
+                if seg.kind == "straight" and length > 0:
+                    bend = np.abs((pts - pts[0]) @ np.array([-chord[1], chord[0]]) / length).max()
+                    if bend > BENT_MAX * length:
+                        out.append((p.name, seg.name))
+        return out
+
+    for cg in sorted(iter_corpus(category="skirt"), key=lambda c: c.mesh_path.stat().st_size):
+        g = cg.load()
+        system = prepare(g, extract_psg(g))
+        default = run(system)
+        if too_bent(system):
+            break
+    else:
+        pytest.skip(f"no corpus skirt with a straight segment bent past {BENT_MAX:.0%}")
+    lines = too_bent(system)
+    warm = run(system, toggles=Toggles(bent=True), start=default)
+    fits = system.cache["solved_fits"]
+    assert all("too far for a straight line" in fits[k].get("skip", "") for k in lines)
+    for p in system.panels:
+        block = slice(p.offset, p.offset + p.n)
+        D0, D1 = (stretch_D(p.V3, p.faces, s.uv[block]) for s in (default, warm))
+        assert D1 < 2.0 * max(D0, 1e-3), p.name
