@@ -151,7 +151,9 @@ BENT_MAX = 0.25
 # straightened against a 50 % bend (skirt_1004_001's tier stayed at D 0.13 from its
 # stage-1 0.006).  Corpus, automatic templates, straighten bent lines, with BENT_MAX:
 # mean truth rms 10.75 -> 8.13 mm, panels within 1.1x ARAP's 89.8 -> 94.5 %, flipped
-# triangles 6 -> 0; the default moves 0.02 mm (restarting every released panel: 0.04).
+# triangles 6 -> 0; the default moves 0.02 mm (restarting every released panel: 0.04);
+# the garments' own specifications as templates: 6.74 -> 6.94 mm, 928 -> 933 lines held.
+# At 6.0: automatic 8.20 mm and 92.8 %, specifications 6.83 mm and 930 held.
 BENT_RESTART_LIMIT = 3.0
 # Seams eased by more than this (gathers) are not length-constrained: the welded 3D
 # mesh hides the gathers, so forcing the ratio would tear the piece.  Their achieved
