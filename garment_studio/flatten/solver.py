@@ -251,14 +251,14 @@ class Toggles:
     # the template pairs' corners do not sit on mirrored mesh vertices.
     mirror: bool = False
     # Hold also the straight segments that the drape bends by more than STRAIGHT_LIMIT
-    # (which are otherwise left free and reported), guarded as the lines bent less
+    # (up to BENT_MAX; otherwise left free and reported), guarded as the lines bent less
     # (BENT_STRETCH_LIMIT).  Right when the template is the garment's own: on the corpus
     # with every garment's specification as its template, 933 of 1025 straight
     # segments held (900 without), panels within 1.1x libigl ARAP's truth deviation
-    # 97.4 % as without, mean truth rms 6.74 mm instead of 7.46, D at most 1.97x ARAP's.
-    # Wrong where a template calls a curved side straight: with the automatically
-    # chosen built-in templates (measured with a 2.0 guard) 88 % of panels instead of
-    # 94 %, mean truth rms 11.6 mm instead of 8.6.  Off by default.
+    # 97.4 % as without, mean truth rms 6.94 mm instead of 7.46, D at most 1.96x ARAP's.
+    # With the automatically chosen built-in templates, some of which call a curved side
+    # straight: 94.5 % of panels within 1.1x as without (94.0), mean truth rms 8.13 mm
+    # (8.43 without; 10.75 before BENT_MAX and BENT_RESTART_LIMIT).  Off by default.
     bent: bool = False
 
     def as_dict(self) -> dict:
@@ -700,8 +700,9 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
     """Chord parameters, knots and starting control points of every segment from layout ``X``.
 
     Straight segments bent by more than STRAIGHT_LIMIT are marked ``skip`` (left
-    free) unless ``hold_bent`` (see ``Toggles.bent``); those bent by more than
-    BENT_GUARD_FROM are marked ``guarded`` (see _release_costly_bent)."""
+    free) unless ``hold_bent`` (see ``Toggles.bent``), those bent by more than
+    BENT_MAX always (and ``too_bent``); those bent by more than BENT_GUARD_FROM are
+    marked ``guarded`` (see _release_costly_bent)."""
     fits = {}
     for p in system.panels:
         for s in p.segments:
@@ -727,14 +728,18 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
                     if bend > BENT_MAX * length:
+                        # Never held, not even between pinned corners (see _hold_pinned_lines).
+                        fit["too_bent"] = True
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
                             f"{bend:.1f} mm ({100 * bend / length:.1f} % of its length) after flattening, too far "
                             "for a straight line (a curve the template calls straight?); it is not straightened"
                         )
-                    elif bend > BENT_GUARD_FROM * length:
+                        fits[(p.name, s.name)] = fit
+                        continue
+                    if bend > BENT_GUARD_FROM * length:
                         fit["guarded"] = f"by {bend:.1f} mm ({100 * bend / length:.1f} % of its length)"
-                    if BENT_MAX * length >= bend > STRAIGHT_LIMIT * length:
+                    if bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
                         fit["bent"] = (
@@ -891,6 +896,8 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             a, b = p.offset + int(s.verts[0]), p.offset + int(s.verts[-1])
             if s.kind != "straight" or a not in target or b not in target or len(s.verts) < 3:
                 continue
+            if fits.get((p.name, s.name), {}).get("too_bent"):
+                continue  # a curve the template calls straight (see BENT_MAX)
             line = _chord_fit(Z[p.offset + s.verts], target[a], target[b])
             if line is None:
                 continue
@@ -2002,6 +2009,7 @@ def solve(
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         new_fits, restart = released
+        Z = Z.copy()  # the steps handed out hold views of Z
         for i in restart:  # see BENT_RESTART_LIMIT
             block = _panel_unknowns(system.panels[i])
             Z[block] = stage1[block]

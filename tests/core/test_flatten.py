@@ -514,15 +514,16 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
 @pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 def test_lines_bent_past_the_limit_are_never_straightened():
     """A "straight" side bent past BENT_MAX (a circle tier's sides that an automatic
-    template calls straight) stays free with straighten bent lines on, and turning the
-    toggle on in a warm re-solve keeps every panel's stretch near the default's
-    (skirt_1004_001's tier went from D 0.006 to 2.6 when its 57 % bend was straightened)."""
+    template calls straight) stays free with straighten bent lines on and between
+    pinned corners, and turning the toggle on in a warm re-solve keeps every panel's
+    stretch near the default's (skirt_1004_001's tier went from D 0.006 to 2.6 when its
+    57 % bend was straightened; a 15 mm corner drag took it to 19)."""
     from garment_studio.flatten.metrics import stretch_D
-    from garment_studio.flatten.solver import BENT_MAX
+    from garment_studio.flatten.solver import _hold_bent
     from garment_studio.pattern.psg import extract_psg
 
-    def too_bent(system):
-        """The straight segments bent past BENT_MAX in the layout the lines were fitted on."""
+    def too_bent(system, share=0.25):
+        """The straight segments bent past ``share`` in the layout the lines were fitted on."""
         X = system.cache["fit_layout"]
         out = []
         for p in system.panels:
@@ -532,7 +533,7 @@ def test_lines_bent_past_the_limit_are_never_straightened():
                 length = np.linalg.norm(chord)
                 if seg.kind == "straight" and length > 0:
                     bend = np.abs((pts - pts[0]) @ np.array([-chord[1], chord[0]]) / length).max()
-                    if bend > BENT_MAX * length:
+                    if bend > share * length:
                         out.append((p.name, seg.name))
         return out
 
@@ -543,12 +544,19 @@ def test_lines_bent_past_the_limit_are_never_straightened():
         if too_bent(system):
             break
     else:
-        pytest.skip(f"no corpus skirt with a straight segment bent past {BENT_MAX:.0%}")
+        pytest.skip("no corpus skirt with a straight segment bent past 25 %")
     lines = too_bent(system)
+    assert all("skip" in _hold_bent(system.cache["fits"], True)[k] for k in lines)
     warm = run(system, toggles=Toggles(bent=True), start=default)
     fits = system.cache["solved_fits"]
-    assert all("too far for a straight line" in fits[k].get("skip", "") for k in lines)
+    assert all("skip" in fits[k] and "raised the stretch D" not in fits[k]["skip"] for k in lines)
     for p in system.panels:
         block = slice(p.offset, p.offset + p.n)
         D0, D1 = (stretch_D(p.V3, p.faces, s.uv[block]) for s in (default, warm))
         assert D1 < 2.0 * max(D0, 1e-3), p.name
+    # Every corner of the panel pinned where it lies: its too-bent sides stay free.
+    p = system.panels[system.panel_index(lines[0][0])]
+    corners = {p.offset + int(seg.verts[0]) for seg in p.segments}
+    run(system, start=default, pins={k: tuple(default.uv[k]) for k in corners})
+    fits = system.cache["solved_fits"]
+    assert all("skip" in fits[k] for k in lines if k[0] == p.name)
