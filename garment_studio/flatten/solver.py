@@ -185,6 +185,9 @@ CURVE_LIMIT = 0.005
 STRETCH_SCALE = 0.1
 # Over-relaxing the symmetry targets (> 1) was measured not to help (shirt_mean).
 SYM_RELAX = 1.0  # face area over mean face area below which a face is ignored
+# Between pinned corners a straight side bent by more than this share of its length
+# where the drag starts is not straightened (see _hold_pinned_lines).
+PIN_LINE_LIMIT = STRAIGHT_LIMIT
 # A user's pinned vertex (a corner dragged in the 2D editor) is held to its target by a
 # proximal term this many times a vertex's share of the panel's stretch and rigidity
 # stiffness: stiff enough that it lands within hundredths of a millimetre, soft enough
@@ -898,8 +901,14 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
                 continue
             if fits.get((p.name, s.name), {}).get("too_bent"):
                 continue  # a curve the template calls straight (see BENT_MAX)
-            line = _chord_fit(Z[p.offset + s.verts], target[a], target[b])
+            pts = Z[p.offset + s.verts]
+            line = _chord_fit(pts, target[a], target[b])
             if line is None:
+                continue
+            own = _chord_fit(pts, pts[0], pts[-1])
+            if own is not None and np.abs((pts - pts[0]) @ own[1]).max() > PIN_LINE_LIMIT * np.linalg.norm(
+                pts[-1] - pts[0]
+            ):
                 continue
             t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}

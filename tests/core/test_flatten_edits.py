@@ -66,8 +66,15 @@ def test_a_dragged_corner_lands_on_its_target_and_nothing_folds(skirt, skirt_psg
 
 
 @pytest.mark.parametrize("warm", [True, False], ids=["warm", "cold"])
-def test_straight_lines_between_pinned_corners_are_held_even_where_stage_1_freed_them(skirt, skirt_psg, warm):
+def test_straight_lines_between_pinned_corners_are_held_unless_the_drape_bends_them(skirt, skirt_psg, warm):
+    """Between dragged and pinned corners a straight side is held on the line between
+    the pins (left free, a guard-freed side bent 5.9 mm under a drag where it had bent
+    1.0), unless it bends by more than PIN_LINE_LIMIT where the drag starts: forcing
+    those straight took a waistband's stretch D from 0.003 to 7 under a 15 mm drag
+    (dress_1001_001), and they stay as free as without the drag."""
+    from garment_studio.flatten.metrics import stretch_D
     from garment_studio.flatten.result import to_pattern
+    from garment_studio.flatten.solver import PIN_LINE_LIMIT
 
     system = prepare(skirt, skirt_psg)
     base = run(system)
@@ -78,27 +85,29 @@ def test_straight_lines_between_pinned_corners_are_held_even_where_stage_1_freed
         for s in p.segments
         if s.kind == "straight" and "skip" in fits[(p.name, s.name)]
     }
-    # The panel with the most freed straight lines (the drape bends them by more than 2.5 %).
+    # The panel with the most freed straight lines.
     i = max(range(len(system.panels)), key=lambda k: sum(key[0] == system.panels[k].name for key in freed))
     p = system.panels[i]
     assert any(key[0] == p.name for key in freed)
     pins, _key, _target = _drag(system, base, i, 15.0)
     unknowns, _ = edits.pin_unknowns(system, pins)
     step = run(system, start=base if warm else None, pins=unknowns)
+    X0 = base.uv[p.offset : p.offset + p.n]
     X = step.uv[p.offset : p.offset + p.n]
     lines = [s for s in p.segments if s.kind == "straight"]
     assert all(p.offset + s.verts[0] in unknowns and p.offset + s.verts[-1] in unknowns for s in lines)
-    # Measured: 0.00 mm on every line; left free, the two freed lines bent 29 mm after the drag (26 before).
-    assert max(metrics.straightness(X[s.verts]) for s in lines) < 0.5
+
+    def bend(Y, s):
+        return metrics.straightness(Y[s.verts]) / np.linalg.norm(Y[s.verts[-1]] - Y[s.verts[0]])
+
+    held = [s for s in lines if bend(X0, s) <= PIN_LINE_LIMIT]
+    bent = [s for s in lines if bend(X0, s) > PIN_LINE_LIMIT]
+    assert held and max(metrics.straightness(X[s.verts]) for s in held) < 0.5
     piece = next(pc for pc in to_pattern(system, step).pieces if pc.name == p.name)
-    assert all(sg.constrained for sg in piece.segments if sg.kind == "straight")
+    constrained = {sg.name for sg in piece.segments if sg.constrained}
+    assert {s.name for s in held} <= constrained and not {s.name for s in bent} & constrained
+    assert stretch_D(p.V3, p.faces, X) < 0.1  # 0.025 here; 7 on the waistband above
     assert _flips(system, step) == [0] * len(system.panels)
-    assert not any(
-        f"segment {s.name!r} is meant to be straight" in q
-        for q in system.cache["fit_problems"]
-        for s in lines
-        if f"panel {p.name!r}" in q
-    )
     # The pins held them for that solve only: without pins the drape's bend is free again.
     again = run(system, start=step)
     piece = next(pc for pc in to_pattern(system, again).pieces if pc.name == p.name)
