@@ -236,7 +236,7 @@ def run(args) -> int:
         "true seam length that a predicted boundary runs along exactly (the same mesh edges); structure = the predicted",
         "panel graph (panels and which panels touch) equals the true one.  The garment type is detected (no template);",
         "'type given' restricts the classes to the true garment type instead (as when the user picks the template).",
-        "The network's output is averaged over the garment and its mirror image (as `garment-studio segment` does).",
+        "The network's output is averaged over the garment and its mirror image (as `garment-studio segment` does), except for the classes whose mirror image no training garment showed.",
         "",
     ]
     _log("test split")
