@@ -35,8 +35,8 @@ def verify_pieces(pieces, options: ExportOptions | None = None, profiles=("aama"
         ``allowance_err`` (largest miss, in mm, of the cut line against the
         requested allowance along straight runs), ``notch_mismatch`` (seams whose
         two sides carry different notch counts), ``audit_errors`` and
-        ``dxf_seconds`` per profile, ``spec_area_err`` and ``spec_problems`` for
-        the GarmentCode JSON, ``square_mm`` (the tiled PDF's test square as
+        ``dxf_seconds`` per profile, ``spec_area_err``, ``spec_outline_mm`` (largest
+        outline distance, mm) and ``spec_problems`` for the GarmentCode JSON, ``square_mm`` (the tiled PDF's test square as
         drawn), and ``seconds`` per format.
     """
     import ezdxf
@@ -108,6 +108,10 @@ def verify_pieces(pieces, options: ExportOptions | None = None, profiles=("aama"
     out["spec_problems"] = len(check_spec(spec))
     back = {p.name: p for p in pieces_from_spec(spec)}
     out["spec_area_err"] = max(abs(_area(sew_line(back[p.name])) / _area(sew_line(p)) - 1) for p in prepared)
+    # The outline too: areas hid straight edges written across bent free lines.
+    out["spec_outline_mm"] = max(
+        Polygon(sew_line(back[p.name])).hausdorff_distance(Polygon(sew_line(p))) for p in prepared
+    )
     out["stitches"] = len(spec["pattern"]["stitches"])
 
     t = time.perf_counter()
@@ -180,16 +184,17 @@ def main(argv=None) -> int:
             rows.append(r)
             print(item.name, kind, r.get("area_err"), r.get("spec_area_err"), r["error"], file=sys.stderr)
     lines = [
-        "| garment | source | pieces | DXF area err | allowance err mm | notch mismatches | audit errors | JSON area err | stitches | square mm | s | error |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| garment | source | pieces | DXF area err | allowance err mm | notch mismatches | audit errors | JSON area err | JSON outline mm | stitches | square mm | s | error |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if r["error"]:
-            lines.append(f"| {r['name']} | {r['kind']} | | | | | | | | | {r['total']:.1f} | {r['error']} |")
+            lines.append(f"| {r['name']} | {r['kind']} | | | | | | | | | | {r['total']:.1f} | {r['error']} |")
             continue
         lines.append(
             f"| {r['name']} | {r['kind']} | {r['pieces']} | {r['area_err']:.2e} | {r['allowance_err']:.3f} | "
-            f"{r['notch_mismatch']} | {sum(r['audit_errors'].values())} | {r['spec_area_err']:.2e} | {r['stitches']} | "
+            f"{r['notch_mismatch']} | {sum(r['audit_errors'].values())} | {r['spec_area_err']:.2e} | "
+            f"{r['spec_outline_mm']:.2f} | {r['stitches']} | "
             f"{r['square_mm']:.3f} | {r['total']:.1f} | |"
         )
     ok = [r for r in rows if not r["error"]]
@@ -202,7 +207,8 @@ def main(argv=None) -> int:
                 f"worst DXF area error {max(r['area_err'] for r in sel):.2e}, worst allowance error "
                 f"{max(r['allowance_err'] for r in sel):.3f} mm, notch mismatches {sum(r['notch_mismatch'] for r in sel)}, "
                 f"audit errors {sum(sum(r['audit_errors'].values()) for r in sel)}, worst JSON area error "
-                f"{max(r['spec_area_err'] for r in sel):.2e}, median time {np.median([r['total'] for r in sel]):.1f} s"
+                f"{max(r['spec_area_err'] for r in sel):.2e}, worst JSON outline distance "
+                f"{max(r['spec_outline_mm'] for r in sel):.2f} mm, median time {np.median([r['total'] for r in sel]):.1f} s"
             )
     from garment_studio.util import atomic_write
 
