@@ -12,8 +12,10 @@ the two faces meet at a crease (large dihedral angle) and along a seam line (a
 chain of mesh edges running straight on, as the borders of panels meshed one by
 one do), so a cut is cheap along the folds and seams of the draped garment and
 expensive across flat cloth: sawtooth boundaries straighten, small islands
-vanish, and a boundary near a panel's own mesh border snaps onto it.  Afterwards
-every label is made one connected piece (:func:`one_piece_per_label`).
+vanish, and a boundary near a panel's own mesh border snaps onto it.  After the
+network (``zone_weight``), the data term counts for less near those seam lines, so a
+boundary the network is sure of but places a few rings off still moves onto one.
+Afterwards every label is made one connected piece (:func:`one_piece_per_label`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,10 @@ CREASE_ANGLE = 1.0
 # 68.1 % with 0.1 (10 degrees, reach 3; 50.8 / 70.8 % with reach 1, which remeshed
 # copies fool 10x as often); accuracy 79.45 -> 79.80 / 89.24 -> 89.61 %.
 SEAM_LINE_FACTOR = 0.1
+# Faces within this many rings of a seam line are where refine's ``zone_weight`` applies.
+SEAM_LINE_RINGS = 6
+# ... except on the faces of predicted panels smaller than this share of the garment.
+SMALL_PANEL_AREA = 0.03
 
 
 def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray, pair_continuation=None) -> np.ndarray:
@@ -64,10 +70,14 @@ def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray, pair_contin
 
 def transition_zone(labels: np.ndarray, pairs: np.ndarray, rings: int) -> np.ndarray:
     """(m,) bool: faces within ``rings`` face rings of a label boundary."""
-    m = len(labels)
-    zone = np.zeros(m, dtype=bool)
     cut = labels[pairs[:, 0]] != labels[pairs[:, 1]]
-    zone[pairs[cut].reshape(-1)] = True
+    return faces_near(pairs[cut], pairs, len(labels), rings)
+
+
+def faces_near(seed_pairs: np.ndarray, pairs: np.ndarray, m: int, rings: int) -> np.ndarray:
+    """(m,) bool: faces within ``rings`` face rings of the faces of ``seed_pairs``."""
+    zone = np.zeros(m, dtype=bool)
+    zone[np.asarray(seed_pairs).reshape(-1)] = True
     a, b = pairs[:, 0], pairs[:, 1]
     for _ in range(rings):
         grow = zone.copy()
@@ -218,7 +228,7 @@ def one_piece_per_label(labels, prob, pairs, max_rounds: int = 50, area=None, mi
     return labels
 
 
-def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None):
+def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_weight: float = 1.0):
     """Refined labels from network probabilities.
 
     Parameters
@@ -231,6 +241,8 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None):
         Width of the transition zone around the predicted boundaries, in face rings.
     allowed : array of int, optional
         Classes the refinement may use (default: those with any probability).
+    zone_weight : float
+        Weight of the data term inside the transition zone (1: as outside).
 
     Returns
     -------
@@ -246,6 +258,16 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None):
     # Area-weighted data cost; scaled by m so that numbers stay near 1 per face.
     cost = -np.log(np.clip(prob, 1e-6, 1.0)) * (graph.area[:, None] * m)
     zone = transition_zone(labels, pairs, rings)
+    if zone_weight != 1.0 and graph.pair_continuation is not None and len(pairs):
+        # Near the mesh's own seam lines the network's confidence gives way to the cut
+        # (cheap along them), so a boundary a few rings off snaps onto the seam;
+        # elsewhere (and on meshes without seam lines, like scans) it keeps its weight.
+        # Small panels (collars, cuffs) keep their weight: a weak data term lets the cut
+        # close over them (dress_2001_003 lost its four 0.5 % collars).
+        on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+        panel_area = np.bincount(labels, weights=graph.area, minlength=prob.shape[1])
+        small = panel_area[labels] < SMALL_PANEL_AREA * graph.area.sum()
+        cost[zone & ~small & faces_near(pairs[on_line], pairs, m, SEAM_LINE_RINGS)] *= zone_weight
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)
     labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)

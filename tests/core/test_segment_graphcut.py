@@ -159,3 +159,25 @@ def test_seam_line_evidence_is_ignored_on_a_regular_grid():
         pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation),
         pair_weights(graph.pair_length, graph.pair_dihedral),
     )
+
+
+def test_near_a_seam_line_a_confident_network_gives_way():
+    from dataclasses import replace
+
+    from garment_studio.mesh.procedural import seamed_sheet
+    from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+
+    g = seamed_sheet()
+    graph = face_graph_features(g.with_labels(None, ()))
+    # The network puts the boundary two face columns right of the seam, and is fairly sure
+    # of it (as on pants_2003_001's waistband, predicted twice its width).
+    predicted = (g.face_centroids[:, 0] > 0.5 + 2 / 30).astype(int)
+    prob = np.eye(2)[predicted] * 0.8 + 0.1
+    kw = dict(rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+    # The plain cut keeps the network's boundary; the weighted one moves onto the seam line.
+    assert np.array_equal(refine(prob, graph, rings=3), predicted)
+    # (all but a few faces where the seam line meets the hems: 26 of the 120 between)
+    assert np.sum(refine(prob, graph, **kw) != g.labels) <= 40
+    # Without seam lines (a scan, a remeshed copy) the weight does nothing.
+    plain = replace(graph, pair_continuation=None)
+    assert np.array_equal(refine(prob, plain, **kw), refine(prob, plain, rings=NETWORK_ZONE_RINGS))
