@@ -56,7 +56,8 @@ CREASE_ANGLE = 1.0
 SEAM_LINE_FACTOR = 0.1
 # Faces within this many rings of a seam line are where refine's ``zone_weight`` applies.
 SEAM_LINE_RINGS = 6
-# ... except on the faces of predicted panels smaller than this share of the garment.
+# ... except on the faces of predicted panels smaller than this share of the garment
+# (or with no face farther than SEAM_LINE_RINGS rings from their border).
 SMALL_PANEL_AREA = 0.03
 
 
@@ -242,7 +243,10 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     allowed : array of int, optional
         Classes the refinement may use (default: those with any probability).
     zone_weight : float
-        Weight of the data term inside the transition zone (1: as outside).
+        Weight of the data term on the zone's faces within SEAM_LINE_RINGS of a seam
+        line (see mesh.topology.seam_line_edges; none without ``pair_continuation``),
+        except on predicted panels under SMALL_PANEL_AREA or no wider than
+        SEAM_LINE_RINGS rings (1: as everywhere).
 
     Returns
     -------
@@ -262,12 +266,14 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
         # Near the mesh's own seam lines the network's confidence gives way to the cut
         # (cheap along them), so a boundary a few rings off snaps onto the seam;
         # elsewhere (and on meshes without seam lines, like scans) it keeps its weight.
-        # Small panels (collars, cuffs) keep their weight: a weak data term lets the cut
-        # close over them (dress_2001_003 lost its four 0.5 % collars).
+        # Small and narrow panels (collars, cuffs, strips) keep their weight: a weak data
+        # term lets the cut close over them (dress_2001_003 lost its four 0.5 % collars).
         on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
         panel_area = np.bincount(labels, weights=graph.area, minlength=prob.shape[1])
         small = panel_area[labels] < SMALL_PANEL_AREA * graph.area.sum()
-        cost[zone & ~small & faces_near(pairs[on_line], pairs, m, SEAM_LINE_RINGS)] *= zone_weight
+        thick = np.unique(labels[~transition_zone(labels, pairs, SEAM_LINE_RINGS)])
+        kept = small | ~np.isin(labels, thick)
+        cost[zone & ~kept & faces_near(pairs[on_line], pairs, m, SEAM_LINE_RINGS)] *= zone_weight
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)
     labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)

@@ -181,3 +181,18 @@ def test_near_a_seam_line_a_confident_network_gives_way():
     # Without seam lines (a scan, a remeshed copy) the weight does nothing.
     plain = replace(graph, pair_continuation=None)
     assert np.array_equal(refine(prob, plain, **kw), refine(prob, plain, rings=NETWORK_ZONE_RINGS))
+
+
+def test_a_narrow_panel_beside_a_seam_line_keeps_its_weight():
+    from garment_studio.mesh.procedural import seamed_sheet
+    from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+
+    g = seamed_sheet()
+    graph = face_graph_features(g.with_labels(None, ()))
+    # A strip one face column wide just right of the seam (3.3 % of the sheet, like a
+    # placket or a narrow band), and the network fairly sure of all three panels.
+    x = g.face_centroids[:, 0]
+    predicted = np.where(x < 0.5, 0, np.where(x < 0.5 + 1 / 30, 2, 1))
+    prob = np.eye(3)[predicted] * 0.8 + 0.2 / 3
+    out = refine(prob, graph, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+    assert np.sum(out == 2) >= 0.9 * np.sum(predicted == 2)
