@@ -265,9 +265,17 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         rect = self.scene().itemsBoundingRect()
         if self._layout_rect is not None:
             rect = rect.united(self._layout_rect)
-        self.scene().setSceneRect(rect.adjusted(-SCENE_MARGIN_MM, -SCENE_MARGIN_MM, SCENE_MARGIN_MM, SCENE_MARGIN_MM))
+        rect = rect.adjusted(-SCENE_MARGIN_MM, -SCENE_MARGIN_MM, SCENE_MARGIN_MM, SCENE_MARGIN_MM)
         if self._auto_fit:
+            self.scene().setSceneRect(rect)
             self.fit()
+        else:
+            # Hold the view still while the pieces change under it (a dragged corner's
+            # piece re-flattening a few mm wider re-centred a scene that fitted the view).
+            visible = self.mapToScene(self.viewport().rect()).boundingRect()
+            centre = visible.center()
+            self.scene().setSceneRect(rect.united(visible))
+            self.centerOn(centre)
 
     def set_selected(self, name: str | None) -> None:
         self.selected = name
