@@ -704,8 +704,8 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
 
     Straight segments bent by more than STRAIGHT_LIMIT are marked ``skip`` (left
     free) unless ``hold_bent`` (see ``Toggles.bent``), those bent by more than
-    BENT_MAX always (and ``too_bent``); those bent by more than BENT_GUARD_FROM are
-    marked ``guarded`` (see _release_costly_bent)."""
+    BENT_MAX always; those bent by more than BENT_GUARD_FROM are marked ``guarded``
+    (see _release_costly_bent)."""
     fits = {}
     for p in system.panels:
         for s in p.segments:
@@ -731,8 +731,6 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
                     bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
                     if bend > BENT_MAX * length:
-                        # Never held, not even between pinned corners (see _hold_pinned_lines).
-                        fit["too_bent"] = True
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
                             f"{bend:.1f} mm ({100 * bend / length:.1f} % of its length) after flattening, too far "
@@ -880,14 +878,16 @@ def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
 
 
 def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.ndarray, pin_targets: np.ndarray):
-    """``fits`` with every straight segment between two pinned corners held on the line between the pins.
+    """``fits`` with every straight segment between two pinned corners held on the line
+    between the pins, unless it bends by more than PIN_LINE_LIMIT in ``Z``.
 
     A user who drags a corner has fixed the piece's corners (see
     :func:`garment_studio.flatten.edits.pins_after_drag`): a straight segment
     between two of them is then a straight line between two fixed points, even
-    where stage 1 left it free because the drape bends it (see STRAIGHT_LIMIT);
-    left free it bent further as the drag pulled the piece (5.9 mm where it had
-    bent 1.0).  The line's normal comes from the pin targets, not from stage 1,
+    where stage 1 or the stretch guard left it free (left free it bent further as
+    the drag pulled the piece: 5.9 mm where it had bent 1.0); but one the drag
+    finds bent past PIN_LINE_LIMIT stays free (forcing it took an arched waistband
+    from D 0.003 to 7 under a 15 mm drag).  The line's normal comes from the pin targets, not from stage 1,
     so a line the drag turns stays straight too.  Returns the new fits (the
     cached ones are not changed) and a hashable record of the lines held.
     """
@@ -899,8 +899,6 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             a, b = p.offset + int(s.verts[0]), p.offset + int(s.verts[-1])
             if s.kind != "straight" or a not in target or b not in target or len(s.verts) < 3:
                 continue
-            if fits.get((p.name, s.name), {}).get("too_bent"):
-                continue  # a curve the template calls straight (see BENT_MAX)
             pts = Z[p.offset + s.verts]
             line = _chord_fit(pts, target[a], target[b])
             if line is None:
