@@ -36,8 +36,8 @@ def verify_pieces(pieces, options: ExportOptions | None = None, profiles=("aama"
         requested allowance along straight runs), ``notch_mismatch`` (seams whose
         two sides carry different notch counts), ``audit_errors`` and
         ``dxf_seconds`` per profile, ``spec_area_err``, ``spec_outline_mm`` (largest
-        outline distance, mm) and ``spec_problems`` for the GarmentCode JSON, ``square_mm`` (the tiled PDF's test square as
-        drawn), and ``seconds`` per format.
+        outline distance, mm) and ``spec_problems`` for the GarmentCode JSON,
+        ``square_mm`` (the tiled PDF's test square as drawn), and ``seconds`` per format.
     """
     import ezdxf
     from shapely.geometry import Point, Polygon

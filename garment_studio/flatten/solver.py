@@ -699,6 +699,11 @@ def _chord_fit(pts: np.ndarray, start: np.ndarray, end: np.ndarray):
     return np.clip((pts - start) @ chord / L2, 0.0, 1.0), np.array([-chord[1], chord[0]]) / np.sqrt(L2)
 
 
+def _bend(pts: np.ndarray, normal: np.ndarray) -> float:
+    """How far (mm) points stray across the line through the first with unit ``normal``."""
+    return float(np.max(np.abs((pts - pts[0]) @ normal)))
+
+
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
     """Chord parameters, knots and starting control points of every segment from layout ``X``.
 
@@ -729,7 +734,7 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                 if line is not None:
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
-                    bend = float(np.max(np.abs((pts - pts[0]) @ nrm)))
+                    bend = _bend(pts, nrm)
                     if bend > BENT_MAX * length:
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
@@ -828,19 +833,19 @@ def _release_costly_bent(
         # All of a sewn neighbour's bent lines, not only those on the shared seam: a line
         # straightened elsewhere reshapes the neighbour and so its seam sides (releasing
         # only the seam's own lines left the 2 t-shirts below losing a default line again).
-        neighbours_bent = [(system.panels[j], bent_of[j]) for j in sorted(sewn.get(i, set())) if bent_of[j]]
+        neighbours_bent = [(j, bent_of[j]) for j in sorted(sewn.get(i, set())) if bent_of[j]]
         if not held and not neighbours_bent:
             continue
         block = slice(p.offset, p.offset + p.n)
         before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
-        release = [(p, own_bent)] if own_bent else neighbours_bent or [(p, held)]
+        release = [(i, own_bent)] if own_bent else neighbours_bent or [(i, held)]
         released = True
         if after > BENT_RESTART_LIMIT * max(before, 1e-3):
-            restart.add(i)
-            restart.update(system.panel_index(q.name) for q, _ in release)
-        for q, lines in release:
+            restart.update([i, *(j for j, _ in release)])
+        for j, lines in release:
+            q = system.panels[j]
             for name, fit in lines.items():
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
                 out[(q.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
@@ -872,7 +877,7 @@ def _refit_lines(system: System, fits: dict, Z: np.ndarray) -> dict | None:
             if line is None:
                 continue
             t, nrm = line
-            worst = max(worst, float(np.max(np.abs((pts - pts[0]) @ nrm))))
+            worst = max(worst, _bend(pts, nrm))
             out[(p.name, s.name)] = {**fit, "t": t, "normal": nrm}
     return out if worst > LINE_REFIT_TOL else None
 
@@ -887,8 +892,8 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
     where stage 1 or the stretch guard left it free (left free it bent further as
     the drag pulled the piece: 5.9 mm where it had bent 1.0); but one the drag
     finds bent past PIN_LINE_LIMIT stays free (forcing it took an arched waistband
-    from D 0.003 to 7 under a 15 mm drag).  The line's normal comes from the pin targets, not from stage 1,
-    so a line the drag turns stays straight too.  Returns the new fits (the
+    from D 0.003 to 7 under a 15 mm drag).  The line's normal comes from the pin
+    targets, not from stage 1, so a line the drag turns stays straight too.  Returns the new fits (the
     cached ones are not changed) and a hashable record of the lines held.
     """
     target = {int(k): pin_targets[i] for i, k in enumerate(pin_ids)}
@@ -904,9 +909,7 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             if line is None:
                 continue
             own = _chord_fit(pts, pts[0], pts[-1])
-            if own is not None and np.abs((pts - pts[0]) @ own[1]).max() > PIN_LINE_LIMIT * np.linalg.norm(
-                pts[-1] - pts[0]
-            ):
+            if own is not None and _bend(pts, own[1]) > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
                 continue
             t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}
