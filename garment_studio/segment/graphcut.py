@@ -59,6 +59,19 @@ SEAM_LINE_RINGS = 6
 # ... except on the faces of predicted panels smaller than this share of the garment
 # (or with no face farther than SEAM_LINE_RINGS rings from their border).
 SMALL_PANEL_AREA = 0.03
+# Ring counts were chosen on the corpus, whose meshes hold up to about this many faces
+# of median size (total area over median face area: 2k-29k).  On a finer mesh a ring
+# is narrower, so every ring count of :func:`refine` grows with the square root of the
+# density past it: the zone keeps its width on the cloth, not in faces.
+REFERENCE_FACES = 30_000
+
+
+def ring_scale(area: np.ndarray) -> float:
+    """Factor on the ring counts for a mesh with face areas ``area`` (1 up to REFERENCE_FACES)."""
+    median = float(np.median(area)) if len(area) else 0.0
+    if median <= 0.0:
+        return 1.0
+    return max(1.0, float(np.sqrt(area.sum() / median / REFERENCE_FACES)))
 
 
 def pair_weights(pair_length: np.ndarray, pair_dihedral: np.ndarray, pair_continuation=None) -> np.ndarray:
@@ -239,7 +252,8 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     graph : FaceGraph
         The garment's face graph (pairs, pair_length, pair_dihedral, area).
     rings : int
-        Width of the transition zone around the predicted boundaries, in face rings.
+        Width of the transition zone around the predicted boundaries, in face rings
+        (of a mesh no finer than REFERENCE_FACES; see :func:`ring_scale`).
     allowed : array of int, optional
         Classes the refinement may use (default: those with any probability).
     zone_weight : float
@@ -261,7 +275,9 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     weights = pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation)
     # Area-weighted data cost; scaled by m so that numbers stay near 1 per face.
     cost = -np.log(np.clip(prob, 1e-6, 1.0)) * (graph.area[:, None] * m)
-    zone = transition_zone(labels, pairs, rings)
+    scale = ring_scale(graph.area)
+    zone = transition_zone(labels, pairs, round(rings * scale))
+    line_rings = round(SEAM_LINE_RINGS * scale)
     if zone_weight != 1.0 and graph.pair_continuation is not None and len(pairs):
         # Near the mesh's own seam lines the network's confidence gives way to the cut
         # (cheap along them), so a boundary a few rings off snaps onto the seam;
@@ -271,9 +287,9 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
         on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
         panel_area = np.bincount(labels, weights=graph.area, minlength=prob.shape[1])
         small = panel_area[labels] < SMALL_PANEL_AREA * graph.area.sum()
-        thick = np.unique(labels[~transition_zone(labels, pairs, SEAM_LINE_RINGS)])
+        thick = np.unique(labels[~transition_zone(labels, pairs, line_rings)])
         kept = small | ~np.isin(labels, thick)
-        cost[zone & ~kept & faces_near(pairs[on_line], pairs, m, SEAM_LINE_RINGS)] *= zone_weight
+        cost[zone & ~kept & faces_near(pairs[on_line], pairs, m, line_rings)] *= zone_weight
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)
     labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)

@@ -196,3 +196,27 @@ def test_a_narrow_panel_beside_a_seam_line_keeps_its_weight():
     prob = np.eye(3)[predicted] * 0.8 + 0.2 / 3
     out = refine(prob, graph, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
     assert np.sum(out == 2) >= 0.9 * np.sum(predicted == 2)
+
+
+def test_ring_counts_keep_their_width_on_finer_meshes(monkeypatch):
+    from garment_studio.mesh.procedural import seamed_sheet
+    from garment_studio.segment import graphcut
+    from garment_studio.segment.features import face_pairs
+    from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+
+    coarse = face_pairs(seamed_sheet(30))
+    assert graphcut.ring_scale(coarse.area) == 1.0
+    # 115k faces, four times the corpus's finest: rings twice as wide.
+    g = seamed_sheet(240)
+    graph = face_pairs(g.with_labels(None, ()))
+    assert abs(graphcut.ring_scale(graph.area) - np.sqrt(2 * 240**2 / graphcut.REFERENCE_FACES)) < 0.05
+    # The network's boundary 0.03 right of the seam (0.9 columns of the 30 x 30 sheet,
+    # 7.2 of this one), fairly sure of it: the snapping must reach as far on the cloth.
+    predicted = (g.face_centroids[:, 0] > 0.53).astype(int)
+    prob = np.eye(2)[predicted] * 0.8 + 0.1
+    kw = dict(rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+    between = np.sum(predicted != g.labels)
+    assert np.sum(graphcut.refine(prob, graph, **kw) != g.labels) < 0.05 * between
+    # Counted in this mesh's own rings, the seam-line weight would not reach the boundary.
+    monkeypatch.setattr(graphcut, "REFERENCE_FACES", 10**9)
+    assert np.sum(graphcut.refine(prob, graph, **kw) != g.labels) > 0.9 * between
