@@ -9,6 +9,8 @@ truth).  Reports, per category and overall (mean face accuracy, paper eq. 18):
   and which panels touch -- equal to the true one);
 - remeshed copies of the test garments (decimated then subdivided, so seams
   no longer follow mesh edges; labels moved by nearest face);
+- the test garments subdivided into four times the faces (seams still on mesh
+  edges): what a finer export of the same garment gives;
 - leave-one-design-out (``--lodo``): every group of garments sharing a design
   seed held out in turn, a model trained on the rest with a reduced budget;
 - ablations (``--ablations``): without virtual nodes, without dynamic fusion,
@@ -40,7 +42,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--lodo-max", type=int, default=0, help="at most this many designs (0: all)")
     parser.add_argument("--ablations", action="store_true", help="also train and evaluate the ablations")
     parser.add_argument("--ablation-minutes", type=float, default=4.0, help="training minutes per ablation")
-    parser.add_argument("--no-remesh", action="store_true", help="skip the remeshed copies")
+    parser.add_argument("--no-remesh", action="store_true", help="skip the remeshed and subdivided copies")
     parser.add_argument(
         "--update-card", action="store_true", help="write the measured accuracies into the model's card"
     )
@@ -164,7 +166,18 @@ def _summary(rows: list[dict]) -> list[str]:
     return out
 
 
-def _eval_items(items, net, card, remeshed=False):
+def subdivided(garment):
+    """``garment`` with every face split into four (libigl's midpoint subdivision), labels kept."""
+    import igl
+
+    from garment_studio.segment.remesh import transfer_labels
+
+    V, F = igl.upsample(np.asarray(garment.vertices, dtype=np.float64), np.asarray(garment.faces, dtype=np.int64), 1)
+    return garment.replace(vertices=V, faces=F, labels=transfer_labels(garment, V, F), corner_uvs=None)
+
+
+def _eval_items(items, net, card, variant=None):
+    """Rows of :func:`evaluate` over corpus garments; ``variant`` 'remeshed' or 'subdivided' alters them first."""
     from garment_studio.segment.remesh import RemeshError, remesh
     from garment_studio.segment.train import class_labels
 
@@ -173,17 +186,19 @@ def _eval_items(items, net, card, remeshed=False):
         g = item.load()
         truth = class_labels(g, card["classes"])
         g = g.with_labels(truth, card["classes"])
-        if remeshed:
+        if variant == "remeshed":
             try:
                 g = remesh(g, 1.0)
             except RemeshError as exc:
                 _log(f"  {item.name}: remeshing failed ({exc}); skipped")
                 continue
+        elif variant == "subdivided":
+            g = subdivided(g)
         row = evaluate(g, np.asarray(g.labels), net, card, true_category=item.category)
         row["name"], row["true_category"] = item.name, item.category
         rows.append(row)
         _log(
-            f"  {item.name}{' (remeshed)' if remeshed else ''}: {100 * row['before']:.2f} -> {100 * row['after']:.2f} %"
+            f"  {item.name}{f' ({variant})' if variant else ''}: {100 * row['before']:.2f} -> {100 * row['after']:.2f} %"
         )
     return rows
 
@@ -244,8 +259,11 @@ def run(args) -> int:
     lines += _rows_table(rows, "Test split (held-out designs)")
     if not args.no_remesh:
         _log("remeshed test garments")
-        rrows = _eval_items(test, net, card, remeshed=True)
+        rrows = _eval_items(test, net, card, variant="remeshed")
         lines += _rows_table(rrows, "Remeshed test garments (seams off mesh edges)")
+        _log("subdivided test garments")
+        srows = _eval_items(test, net, card, variant="subdivided")
+        lines += _rows_table(srows, "Test garments subdivided into 4x the faces (seams on mesh edges)")
 
     # Timing on the largest corpus garment.
     largest = max(items, key=lambda it: it.meta.get("faces", 0) or sum(1 for _ in open(it.labels_path)))
@@ -332,10 +350,12 @@ def run(args) -> int:
             "test_boundary_accuracy_after_refine": round(float(np.mean([r["boundary_after"] for r in rows])), 5),
             "measured_by": "garment-studio bench segment",
         }
-        if not args.no_remesh and rrows:
-            data["accuracy"]["remeshed_test_mean_face_accuracy_after_refine"] = round(
-                float(np.mean([r["after"] for r in rrows])), 5
-            )
+        if not args.no_remesh:
+            for key, copies in (("remeshed", rrows), ("subdivided", srows)):
+                if copies:
+                    data["accuracy"][f"{key}_test_mean_face_accuracy_after_refine"] = round(
+                        float(np.mean([r["after"] for r in copies])), 5
+                    )
         cpath.write_text(json.dumps(data, indent=1) + "\n")
     Path(args.output).write_text("\n".join(lines) + "\n")
     _log(f"wrote {args.output}")
