@@ -268,9 +268,15 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     """
     prob = np.asarray(prob, dtype=np.float64)
     m = len(prob)
-    labels = prob.argmax(axis=1)
+    start = prob.argmax(axis=1)
     if allowed is None:
         allowed = np.flatnonzero(prob.max(axis=0) > 0)
+    # Only the allowed classes and the network's choices can appear: the cut works on
+    # those columns (a third of the model's classes; memory on a million faces).
+    cols = np.union1d(allowed, start)
+    prob = prob[:, cols]
+    labels = np.searchsorted(cols, start)
+    allowed = np.searchsorted(cols, allowed)
     pairs = graph.pairs
     weights = pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation)
     # Area-weighted data cost; scaled by m so that numbers stay near 1 per face.
@@ -293,4 +299,4 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)
     labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)
-    return one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)
+    return cols[one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)]

@@ -30,6 +30,11 @@ NETWORK_FACES = 4000
 # Where decimation fails, the network runs on the full mesh, up to this many
 # faces (features and activations take about 2 kB per face).
 MAX_FULL_MESH_FACES = 200_000
+# The graph cut and the features of the cut run at full resolution, in memory that
+# grows with the faces: a 1.2M-face garment (a corpus dress subdivided 64x) took 2.3 GB
+# at its peak (1.0 GB of it reading the OBJ) and 32 s.  Beyond this many faces the
+# segmentation refuses with a message instead of running the machine out of memory.
+MAX_SEGMENT_FACES = 4_000_000
 INFERENCE_THREADS = 1
 # Below this mean confidence the input probably is not a garment the model knows.
 LOW_CONFIDENCE = 0.6
@@ -286,6 +291,11 @@ def segment_garment(
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
+    if garment.n_faces > MAX_SEGMENT_FACES:
+        raise SegmentationError(
+            f"the mesh has {garment.n_faces:,} faces; segmentation takes about 2 kB per face and stops at "
+            f"{MAX_SEGMENT_FACES:,}: decimate the mesh first (a few hundred thousand faces segment as well)"
+        )
     given_category = category is not None
     if isinstance(template, str):
         from garment_studio.pattern.template import find_template

@@ -27,6 +27,10 @@ def nearest_faces(source: Garment, vertices: np.ndarray, faces: np.ndarray) -> n
     return np.asarray(nearest, dtype=np.int64)
 
 
+# Faces interpolated at a time by transfer_face_values (bounds its memory).
+TRANSFER_CHUNK = 100_000
+
+
 def transfer_face_values(source: Garment, values: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Per-face ``values`` (m, k) of ``source`` interpolated at the centroids of another mesh's faces.
 
@@ -47,15 +51,22 @@ def transfer_face_values(source: Garment, values: np.ndarray, vertices: np.ndarr
         (np.repeat(area, 3), (F.reshape(-1), np.repeat(np.arange(len(F)), 3))), shape=(len(V), len(F))
     )
     at_vertex = (incidence @ values) / np.maximum(np.asarray(incidence.sum(axis=1)), 1e-300)
-    cen = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64)[np.asarray(faces)].mean(axis=1))
-    _, nearest, closest = igl.point_mesh_squared_distance(cen, V, np.asfortranarray(F.astype(np.int32)))
-    tri = F[np.asarray(nearest, dtype=np.int64)]
-    bary = igl.barycentric_coordinates(
-        np.ascontiguousarray(closest), *(np.ascontiguousarray(V[tri[:, k]]) for k in range(3))
-    )
-    bary = np.clip(np.asarray(bary), 0.0, 1.0)
-    bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
-    return np.einsum("ik,ikc->ic", bary, at_vertex[tri])
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    F32 = np.asfortranarray(F.astype(np.int32))
+    out = np.empty((len(faces), values.shape[1]))
+    # In chunks: the (faces, 3, k) corner values would take 2 GB on a million faces.
+    for start in range(0, len(faces), TRANSFER_CHUNK):
+        chunk = slice(start, start + TRANSFER_CHUNK)
+        cen = np.ascontiguousarray(vertices[faces[chunk]].mean(axis=1))
+        _, nearest, closest = igl.point_mesh_squared_distance(cen, V, F32)
+        tri = F[np.asarray(nearest, dtype=np.int64)]
+        bary = igl.barycentric_coordinates(
+            np.ascontiguousarray(closest), *(np.ascontiguousarray(V[tri[:, k]]) for k in range(3))
+        )
+        bary = np.clip(np.asarray(bary), 0.0, 1.0)
+        bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
+        out[chunk] = np.einsum("ik,ikc->ic", bary, at_vertex[tri])
+    return out
 
 
 def transfer_labels(source: Garment, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
