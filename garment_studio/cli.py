@@ -58,6 +58,7 @@ def _error_types():
         ("garment_studio.pattern.template", "TemplateError"),
         ("garment_studio.flatten.pattern_file", "PatternFileError"),
         ("garment_studio.segment.infer", "SegmentationError"),
+        ("garment_studio.flatten.solver", "FlattenError"),
         ("garment_studio.segment.shipped", "ModelFileError"),
         ("garment_studio.export.piece", "ExportError"),
     ):

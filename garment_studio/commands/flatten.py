@@ -111,7 +111,7 @@ def run(args) -> int:
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.pattern_file import save_pattern
     from garment_studio.flatten.result import to_pattern
-    from garment_studio.flatten.solver import Toggles, Weights, prepare, solve
+    from garment_studio.flatten.solver import Toggles, Weights, check_size, prepare, solve
     from garment_studio.mesh.io import write_obj
     from garment_studio.util import atomic_write
 
@@ -130,6 +130,7 @@ def run(args) -> int:
     garment = load_garment(args)
     if garment.labels is None:
         raise UserError("the mesh has no panel labels: give --labels L or run `garment-studio segment` first")
+    check_size(garment)
     stem = _output_stem(args, garment)
     match, note = _match(garment, args.template)
     print(f"garment-studio: {note}", file=sys.stderr)

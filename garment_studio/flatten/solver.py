@@ -193,6 +193,23 @@ PIN_LINE_LIMIT = STRAIGHT_LIMIT
 # stiffness: stiff enough that it lands within hundredths of a millimetre, soft enough
 # for one sparse factorisation to stay well conditioned.
 PIN_STIFFNESS = 1e4
+# All panels are one sparse system, factorised whole: dress_1001_001 subdivided to 75k
+# / 300k faces flattened in 9 / 40 s (1.7 GB at 300k), but at 1.2M faces the
+# factorisation ran past 6 minutes.  Beyond this many faces prepare refuses.
+MAX_FACES = 500_000
+
+
+class FlattenError(ValueError):
+    """The garment cannot be flattened as given (too many faces)."""
+
+
+def check_size(garment) -> None:
+    """Raise :class:`FlattenError` for a garment past MAX_FACES (before any slow work)."""
+    if garment.n_faces > MAX_FACES:
+        raise FlattenError(
+            f"the garment has {garment.n_faces:,} faces; flattening stops at {MAX_FACES:,} (300,000 took 40 s "
+            "and 1.7 GB): decimate the mesh first, a pattern needs far fewer"
+        )
 
 
 def _ws(weights) -> float:
@@ -451,6 +468,7 @@ def prepare(garment, match=None) -> System:
 
     if garment is None or getattr(garment, "labels", None) is None:
         raise ValueError("The parameter `garment` must be a labelled Garment")
+    check_size(garment)
     if match is None:
         from garment_studio.flatten.segments import segments_from_labels
 

@@ -560,3 +560,12 @@ def test_lines_bent_past_the_limit_are_never_straightened():
     run(system, start=default, pins={k: tuple(default.uv[k]) for k in corners})
     fits = system.cache["solved_fits"]
     assert all("skip" in fits[k] for k in lines if k[0] == p.name)
+
+
+def test_a_garment_past_the_face_limit_is_refused_with_a_message(monkeypatch):
+    from garment_studio.flatten import solver
+
+    g = tube_garment()
+    monkeypatch.setattr(solver, "MAX_FACES", g.n_faces - 1)
+    with pytest.raises(ValueError, match=f"{g.n_faces:,} faces.*decimate"):
+        prepare(g)
