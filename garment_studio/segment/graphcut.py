@@ -54,7 +54,8 @@ CREASE_ANGLE = 1.0
 # 68.1 % with 0.1 (10 degrees, reach 3; 50.8 / 70.8 % with reach 1, which remeshed
 # copies fool 10x as often); accuracy 79.45 -> 79.80 / 89.24 -> 89.61 %.
 SEAM_LINE_FACTOR = 0.1
-# Faces within this many rings of a seam line are where refine's ``zone_weight`` applies.
+# Faces within this many rings of a seam line are where refine's ``zone_weight`` applies
+# (more on meshes finer than REFERENCE_FACES, see ring_scale).
 SEAM_LINE_RINGS = 6
 # ... except on the faces of predicted panels smaller than this share of the garment
 # (or with no face farther than SEAM_LINE_RINGS rings from their border).
@@ -271,6 +272,8 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     start = prob.argmax(axis=1)
     if allowed is None:
         allowed = np.flatnonzero(prob.max(axis=0) > 0)
+    allowed = np.asarray(allowed, dtype=np.int64).reshape(-1)
+    allowed = allowed[(allowed >= 0) & (allowed < prob.shape[1])]
     # Only the allowed classes and the network's choices can appear: the cut works on
     # those columns (a third of the model's classes; memory on a million faces).
     cols = np.union1d(allowed, start)

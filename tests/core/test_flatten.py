@@ -567,5 +567,5 @@ def test_a_garment_past_the_face_limit_is_refused_with_a_message(monkeypatch):
 
     g = tube_garment()
     monkeypatch.setattr(solver, "MAX_FACES", g.n_faces - 1)
-    with pytest.raises(ValueError, match=f"{g.n_faces:,} faces.*decimate"):
+    with pytest.raises(solver.FlattenError, match=f"{g.n_faces:,} faces.*decimate"):
         prepare(g)

@@ -359,9 +359,9 @@ def test_mirror_average_keeps_the_panels_of_a_many_panel_skirt():
     assert np.sum(g.face_areas[names == truth]) > 0.9 * g.face_areas.sum()
 
 
-def test_a_mesh_past_the_face_limit_is_refused_with_a_message(skirt, tiny, monkeypatch):
+def test_a_mesh_past_the_face_limit_is_refused_with_a_message(skirt, monkeypatch):
     from garment_studio.segment import infer
 
     monkeypatch.setattr(infer, "MAX_SEGMENT_FACES", skirt.n_faces - 1)
     with pytest.raises(infer.SegmentationError, match=f"{skirt.n_faces:,} faces.*decimate"):
-        infer.segment(skirt, model=tiny, category="skirt")
+        infer.segment(skirt, category="skirt")
