@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import textwrap
 import time
 from pathlib import Path
 
@@ -182,7 +183,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.seg_runner.failed.connect(lambda m, d: self._job_failed("Segmentation failed", m, d))
         self.flat_runner.progress.connect(self._on_flat_progress)
         self.flat_runner.finished.connect(self._on_flat_done)
-        self.flat_runner.failed.connect(lambda m, d: self._job_failed("Flattening failed", m, d))
+        self.flat_runner.failed.connect(self._flatten_failed)
         self.runners = (self.load_runner, self.seg_runner, self.psg_runner, self.flat_runner)
         for runner in self.runners:
             runner.busy.connect(self._update_busy)
@@ -595,6 +596,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status(f"{title}: {message}")
         self.dialogs.error(title, f"{message}\n\nThe session is unchanged.", details)
         self._update_busy()
+
+    def _flatten_failed(self, message: str, details: str | None) -> None:
+        self._job_failed("Flattening failed", message, details)
+        if self.session.frame is None:  # no pattern to keep showing: say why there is none
+            self.canvas.set_message("Flattening failed:\n" + textwrap.fill(message, 60))
 
     def _set_progress(self, progress: core.Progress) -> None:
         self.progress.setVisible(True)
