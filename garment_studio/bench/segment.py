@@ -166,19 +166,9 @@ def _summary(rows: list[dict]) -> list[str]:
     return out
 
 
-def subdivided(garment):
-    """``garment`` with every face split into four (libigl's midpoint subdivision), labels kept."""
-    import igl
-
-    from garment_studio.segment.remesh import transfer_labels
-
-    V, F = igl.upsample(np.asarray(garment.vertices, dtype=np.float64), np.asarray(garment.faces, dtype=np.int64), 1)
-    return garment.replace(vertices=V, faces=F, labels=transfer_labels(garment, V, F), corner_uvs=None)
-
-
 def _eval_items(items, net, card, variant=None):
     """Rows of :func:`evaluate` over corpus garments; ``variant`` 'remeshed' or 'subdivided' alters them first."""
-    from garment_studio.segment.remesh import RemeshError, remesh
+    from garment_studio.segment.remesh import RemeshError, remesh, subdivide
     from garment_studio.segment.train import class_labels
 
     rows = []
@@ -193,7 +183,7 @@ def _eval_items(items, net, card, variant=None):
                 _log(f"  {item.name}: remeshing failed ({exc}); skipped")
                 continue
         elif variant == "subdivided":
-            g = subdivided(g)
+            g = subdivide(g)
         row = evaluate(g, np.asarray(g.labels), net, card, true_category=item.category)
         row["name"], row["true_category"] = item.name, item.category
         rows.append(row)
