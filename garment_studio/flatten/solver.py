@@ -278,7 +278,10 @@ class Toggles:
     # 97.4 % as without, mean truth rms 6.94 mm instead of 7.46, D at most 1.96x ARAP's.
     # With the automatically chosen built-in templates, some of which call a curved side
     # straight: 94.5 % of panels within 1.1x as without (94.0), mean truth rms 8.13 mm
-    # (8.43 without; 10.75 before BENT_MAX and BENT_RESTART_LIMIT).  Off by default.
+    # (8.43 without; 10.75 before BENT_MAX and BENT_RESTART_LIMIT), no garment worse.
+    # Off by default all the same: fewer seams held to their length (321 of 538 instead
+    # of 344), and a held line can end 0.62 mm off its chord (dress_1001_001's
+    # torso_front_right.e0; a third line refit did not help), past the 0.5 mm target.
     bent: bool = False
 
     def as_dict(self) -> dict:
