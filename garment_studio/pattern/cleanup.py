@@ -26,6 +26,61 @@ def _components(labels: np.ndarray, adj: np.ndarray) -> tuple[int, np.ndarray]:
     return connected_components(graph, directed=False)
 
 
+# A tooth is flipped only where its panel holds at least this share of the face area
+# within TOOTH_REACH mean edge lengths of its tip: a tooth on a long boundary leaves
+# its panel about half of that disc; the tip of a narrow pointed panel (a godet, a
+# dart's end), which must stay, a small fraction.
+TOOTH_PANEL_SHARE = 0.25
+TOOTH_REACH = 3.0
+
+
+def remove_teeth(garment, labels: np.ndarray, max_rounds: int = 10) -> tuple[np.ndarray, int]:
+    """Labels with every tooth given to the panel it sticks into, and how many faces changed.
+
+    A tooth is a face two of whose neighbours carry one other label: labelling faces
+    leaves such a sawtooth where a seam crosses the triangles (a label transfer, a
+    brush stroke).  Its tip cannot be moved onto a smooth boundary without
+    flattening the face to nothing (:mod:`garment_studio.flatten.truing`), and
+    flipping it shortens the boundary by an edge.  The tips of pointed panels stay
+    (TOOTH_PANEL_SHARE).  Adjacent teeth of each other flip one at a time (the lower
+    face index first), so no pair swaps back and forth.
+    """
+    from scipy.spatial import cKDTree
+
+    labels = np.asarray(labels).copy()
+    adj = garment.face_adjacency
+    faces = np.asarray(garment.faces)
+    area = garment.face_areas
+    centre = garment.vertices[faces].mean(axis=1)
+    reach = TOOTH_REACH * float(np.sqrt(np.mean(area) * 2.0))  # about three edge lengths
+    tree = None
+    changed = 0
+    has = adj >= 0
+    for _ in range(max_rounds):
+        nb = np.where(has, labels[np.maximum(adj, 0)], UNLABELLED)
+        target = np.full(len(labels), UNLABELLED, dtype=np.int64)
+        for i, j in ((0, 1), (1, 2), (0, 2)):
+            pair = (nb[:, i] == nb[:, j]) & (nb[:, i] >= 0) & (nb[:, i] != labels) & (labels >= 0)
+            target[pair] = nb[pair, i]
+        tooth = np.flatnonzero(target >= 0)
+        if len(tooth) == 0:
+            break
+        tree = cKDTree(centre) if tree is None else tree
+        keep = np.zeros(len(labels), dtype=bool)
+        for f, near in zip(tooth.tolist(), tree.query_ball_point(centre[tooth], reach), strict=True):
+            near = np.asarray(near)
+            keep[f] = area[near][labels[near] == labels[f]].sum() >= TOOTH_PANEL_SHARE * area[near].sum()
+        flip = keep & (target >= 0)
+        # A tooth waits while a neighbouring tooth of lower index flips this round.
+        rival = np.where(has & flip[np.maximum(adj, 0)], adj, len(labels))
+        first = flip & (rival.min(axis=1) > np.arange(len(labels)))
+        if not first.any():
+            break
+        labels[first] = target[first]
+        changed += int(first.sum())
+    return labels, changed
+
+
 def clean_labels(
     garment, max_fraction: float = 0.1, max_rounds: int = 5, min_faces: int = 30, min_share: float = 0.002
 ) -> tuple[np.ndarray, list[str]]:
@@ -114,7 +169,10 @@ def clean_labels(
         if np.array_equal(new, labels):
             break
         labels = new
+    labels, teeth = remove_teeth(garment, labels)
     notes = []
+    if teeth:
+        notes.append(f"{teeth} faces that stuck out of their panel into another took that panel's label")
     if dissolved:
         notes.append(f"labels too small to be panels were given to their surroundings: {', '.join(dissolved)} faces")
         filled = max(filled - dissolved_faces, 0)  # those are reported here, not as unlabelled
