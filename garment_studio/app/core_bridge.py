@@ -705,7 +705,7 @@ def flatten(
     ctx.steps[memo] = step
     yield Progress(None, "Measuring the pattern")
     pattern = to_pattern(system, step, weights, toggles)
-    metrics = pattern_metrics(pattern, garment)
+    metrics = pattern_metrics(pattern, system.garment)  # the garment with its seams trued
     metrics["energies"] = dict(step.energies)
     metrics["rows"] = metric_rows(metrics)
     failed = step.energies.get("failed_panels") or []

@@ -108,13 +108,13 @@ def _as_step(system, uv):
     return SolveStep(2, 0, uv, np.zeros((system.n_unknowns - system.n_vertices, 2)), {}, 0.0, final=True)
 
 
-def _metrics(system, step, garment, truth, toggles):
+def _metrics(system, step, truth, toggles):
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
     from garment_studio.flatten.solver import Weights
 
     pattern = to_pattern(system, step, Weights(), toggles)
-    return pattern_metrics(pattern, garment, truth)
+    return pattern_metrics(pattern, system.garment, truth)
 
 
 def _best(fn, repeat, cpu: list | None = None):
@@ -150,10 +150,10 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
     t_warm, _ = _best(lambda: run(system, Weights(boundary=6.0), on, start=step_on), repeat, cpu)
     lscm, arap, t_lscm, t_arap = igl_baselines(system)
     rows = {
-        "ours, constraints on": (t_on, _metrics(system, step_on, garment, truth, on)),
-        "ours, constraints off": (t_off, _metrics(system, step_off, garment, truth, off)),
-        "libigl LSCM": (t_lscm, _metrics(system, _as_step(system, lscm), garment, truth, off)),
-        "libigl LSCM + ARAP (10 it.)": (t_arap, _metrics(system, _as_step(system, arap), garment, truth, off)),
+        "ours, constraints on": (t_on, _metrics(system, step_on, truth, on)),
+        "ours, constraints off": (t_off, _metrics(system, step_off, truth, off)),
+        "libigl LSCM": (t_lscm, _metrics(system, _as_step(system, lscm), truth, off)),
+        "libigl LSCM + ARAP (10 it.)": (t_arap, _metrics(system, _as_step(system, arap), truth, off)),
     }
     fits = system.cache.get("fits", {})
     kinds = {(p.name, sg.name): sg.kind for p in system.panels for sg in p.segments}

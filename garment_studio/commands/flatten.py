@@ -43,6 +43,12 @@ def add_arguments(parser) -> None:
         help="also make left and right pieces congruent (template mirror pairs; off by default, see the report)",
     )
     parser.add_argument(
+        "--no-truing",
+        action="store_true",
+        help="keep the panel boundaries exactly as labelled (by default a boundary that zigzags "
+        "through the triangles is first moved onto a smooth curve on the surface)",
+    )
+    parser.add_argument(
         "--truth",
         metavar="CORNERS.npy",
         help="true pattern (m, 3, 2) in cm to compare with "
@@ -134,7 +140,7 @@ def run(args) -> int:
     stem = _output_stem(args, garment)
     match, note = _match(garment, args.template)
     print(f"garment-studio: {note}", file=sys.stderr)
-    system = prepare(garment, match)
+    system = prepare(garment, match, true_seams=not args.no_truing)
     if not system.panels:
         raise UserError("no panel could be flattened: " + "; ".join(system.problems))
     interactive = sys.stderr.isatty()
@@ -148,6 +154,7 @@ def run(args) -> int:
     pattern = to_pattern(system, step, weights, toggles)
     labels = match.labels if getattr(match, "labels", None) is not None else garment.labels
     truth = _truth_for(args, garment)
+    garment = system.garment  # its seams trued (see flatten.truing)
     metrics = pattern_metrics(pattern, garment, truth)
     metrics["solve_seconds"] = step.elapsed
     metrics["energies"] = {k: v for k, v in step.energies.items() if isinstance(v, float)}

@@ -451,7 +451,7 @@ def _lscm_init(V3: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(uv, dtype=np.float64)
 
 
-def prepare(garment, match=None) -> System:
+def prepare(garment, match=None, true_seams: bool = True) -> System:
     """Precompute everything for flattening ``garment`` that does not depend on the weights.
 
     Parameters
@@ -461,6 +461,10 @@ def prepare(garment, match=None) -> System:
     match : PSGMatch, optional
         Boundary segments, seams and symmetry; built from the labels alone
         (:func:`garment_studio.flatten.segments.segments_from_labels`) when omitted.
+    true_seams : bool
+        Move the panel boundaries onto smooth curves along the surface first
+        (:mod:`garment_studio.flatten.truing`); ``system.garment`` is then the
+        trued garment, which the pattern's metrics and 3D output must use.
 
     Returns
     -------
@@ -480,6 +484,10 @@ def prepare(garment, match=None) -> System:
     # The match may have cleaned stray label pieces: flatten the labels it was built on.
     face_labels = getattr(match, "labels", None)
     face_labels = garment.labels if face_labels is None else np.asarray(face_labels)
+    if true_seams:
+        from garment_studio.flatten.truing import true_seams as true_garment
+
+        garment = true_garment(garment, face_labels)
     mm = garment.mm_per_unit
     up = np.asarray(garment.up, dtype=np.float64)
     mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0

@@ -1,0 +1,164 @@
+"""Truing the panel boundaries (flatten.truing): zigzags through the triangles become
+smooth, boundaries that follow mesh edges (folded or not) and corners stay."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from garment_studio.flatten.result import to_pattern
+from garment_studio.flatten.solver import Toggles, Weights, prepare, run
+from garment_studio.flatten.truing import ZIGZAG_TURN, boundary_runs, boundary_turns, true_seams, true_vertices
+from garment_studio.mesh.garment import Garment
+from garment_studio.mesh.procedural import grid
+from garment_studio.pattern.cleanup import remove_teeth
+
+N = 40
+
+
+def _sheet(height=None):
+    """A unit square meshed by a jittered grid, lying flat or, with ``height``, corrugated."""
+    uv, faces = grid(N, N)
+    rng = np.random.default_rng(3)
+    jitter = rng.uniform(-0.25, 0.25, uv.shape) / N
+    jitter[~np.all((uv > 0) & (uv < 1), axis=1)] = 0.0
+    uv = uv + jitter
+    z = np.zeros(len(uv)) if height is None else height(uv)
+    return np.column_stack([uv, z]), faces
+
+
+def _clean(V, F, labels):
+    """``labels`` as a graph cut or the PSG's cleaning leaves them: no teeth."""
+    return remove_teeth(Garment(V, F), labels)[0]
+
+
+def _line_labels(V, F):
+    """Two panels split by the line y = 0.3 + 0.4 x, which no mesh edge follows."""
+    c = V[F].mean(axis=1)
+    return _clean(V, F, (c[:, 1] > 0.3 + 0.4 * c[:, 0]).astype(np.int64))
+
+
+def _boundary_vertices(F, labels):
+    return np.unique(np.concatenate([r for r in boundary_runs(np.zeros((F.max() + 1, 3)), F, labels)]))
+
+
+def _distance_to_line(P):
+    return np.abs(P[:, 1] - 0.3 - 0.4 * P[:, 0]) / np.sqrt(1.16)
+
+
+def test_a_cut_through_the_triangles_becomes_a_straight_seam_on_the_surface():
+    V, F = _sheet()
+    labels = _line_labels(V, F)
+    W = true_vertices(V, F, labels)
+    ids = _boundary_vertices(F, labels)
+    inner = ids[(V[ids, 0] > 1e-9) & (V[ids, 0] < 1 - 1e-9)]
+    before, after = _distance_to_line(V[inner]), _distance_to_line(W[inner])
+    edge = 1.0 / N
+    assert before.max() > 0.4 * edge  # the cut zigzags by about half an edge
+    # What is left is the least-squares spline's noise, a fraction of the zigzag.
+    assert after.max() < 0.3 * edge and np.mean(after) < 0.5 * np.mean(before)
+    assert np.allclose(W[:, 2], 0.0)  # the vertices stay on the surface
+    n0 = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])[:, 2]
+    n1 = np.cross(W[F[:, 1]] - W[F[:, 0]], W[F[:, 2]] - W[F[:, 0]])[:, 2]
+    assert np.all(np.sign(n1) == np.sign(n0))  # no triangle flipped
+    ends = [r[k] for r in boundary_runs(V, F, labels) for k in (0, -1)]
+    assert np.array_equal(W[ends], V[ends])  # the ends on the sheet's edge stay
+
+
+def test_a_seam_along_mesh_edges_does_not_move_even_where_the_cloth_folds():
+    # Corrugated like a gathered seam: the boundary, a grid column, waves in 3D
+    # (with the surface), but it does not turn within the surface.
+    V, F = _sheet(height=lambda uv: 0.02 * np.sin(2 * np.pi * 8 * uv[:, 1]))
+    col = np.isclose(grid(N, N)[0][:, 0], 0.5)
+    V[col, 0] = 0.5  # the seam's vertices on their line
+    labels = (V[F].mean(axis=1)[:, 0] > 0.5).astype(np.int64)
+    assert np.abs(boundary_turns(V, F, labels)).max() < ZIGZAG_TURN
+    assert np.array_equal(true_vertices(V, F, labels), V)
+
+
+def test_a_corner_of_a_zigzag_boundary_stays_sharp():
+    V, F = _sheet()
+    c = V[F].mean(axis=1)
+    # A square patch turned by 20 degrees: four corners of 90 degrees, no edge along its sides.
+    rot = np.array([[np.cos(0.35), -np.sin(0.35)], [np.sin(0.35), np.cos(0.35)]])
+    local = (c[:, :2] - 0.5) @ rot
+    labels = _clean(V, F, np.all(np.abs(local) < 0.25, axis=1).astype(np.int64))
+    W = true_vertices(V, F, labels)
+    ids = _boundary_vertices(F, labels)
+
+    def off_square(P):
+        q = np.abs((P[:, :2] - 0.5) @ rot)
+        return np.abs(np.max(q, axis=1) - 0.25)
+
+    assert off_square(W[ids]).max() < off_square(V[ids]).max()
+    assert np.mean(off_square(W[ids])) < 0.6 * np.mean(off_square(V[ids]))
+    assert len(boundary_runs(V, F, labels)) == 4  # the loop is cut at its four corners, which stay
+    corners = 0.5 + np.array([[s, t] for s in (-0.25, 0.25) for t in (-0.25, 0.25)]) @ rot.T
+    for corner in corners:
+        # The trued boundary reaches into every corner as far as the labels did (a
+        # rounded one would stay away by a good part of an edge).
+        before, after = (np.min(np.linalg.norm(X[ids, :2] - corner, axis=1)) for X in (V, W))
+        assert after < before + 0.25 / N
+
+
+def test_flattened_seam_has_the_length_of_the_true_line_once_trued():
+    V, F = _sheet()
+    garment = Garment(V, F, labels=_line_labels(V, F), label_names=("below", "above"), units="m")
+    true_length = 1000.0 * np.sqrt(1.16)  # mm, from (0, 0.3) to (1, 0.7)
+    lengths = {}
+    free = Toggles.none()  # no spline to pull the zigzag flat in 2D either
+    for on in (False, True):
+        system = prepare(garment, true_seams=on)
+        pattern = to_pattern(system, run(system, Weights(), free), Weights(), free)
+        piece = pattern.pieces[0]
+        sewn = [s for s in piece.segments if s.partner is not None]
+        lengths[on] = sum(
+            float(np.linalg.norm(np.diff(s.polyline(piece.vertices), axis=0), axis=1).sum()) for s in sewn
+        )
+    assert lengths[False] > 1.04 * true_length  # the zigzag makes the seam too long
+    assert abs(lengths[True] / true_length - 1.0) < 0.01
+
+
+def test_true_seams_keeps_faces_labels_and_untouched_garments():
+    V, F = _sheet()
+    garment = Garment(V, F, labels=_line_labels(V, F), label_names=("below", "above"), units="m")
+    trued = true_seams(garment)
+    assert np.array_equal(trued.faces, garment.faces) and np.array_equal(trued.labels, garment.labels)
+    assert not np.array_equal(trued.vertices, garment.vertices)
+    one = garment.with_labels(np.zeros(len(F), dtype=np.int64), ("all",))
+    assert np.array_equal(true_seams(one).vertices, one.vertices)  # no boundary between panels
+
+
+def test_teeth_flip_but_the_tip_of_a_pointed_panel_stays():
+    V, F = _sheet()
+    c = V[F].mean(axis=1)
+    raw = (c[:, 1] > 0.3 + 0.4 * c[:, 0]).astype(np.int64)
+    # A narrow wedge (a godet) pointing down into panel 0, ending in one triangle.
+    garment = Garment(V, F)
+    adj = garment.face_adjacency
+    tip = int(np.argmin(np.linalg.norm(c[:, :2] - [0.5, 0.1], axis=1)))
+    wedge = (np.abs(c[:, 0] - 0.5) < 0.1 * (c[:, 1] - c[tip, 1]) / 0.35) & (c[:, 1] > c[tip, 1]) & (c[:, 1] < 0.5)
+    below = [g for g in adj[tip] if g >= 0 and wedge[g]]
+    wedge[below[1:]] = False  # the tip touches the wedge by one edge only
+    if not below:
+        wedge[max((g for g in adj[tip] if g >= 0), key=lambda g: c[g, 1])] = True
+    wedge[tip] = True
+    raw[wedge] = 2
+
+    def teeth_of(lab):
+        nb = np.where(adj >= 0, lab[np.maximum(adj, 0)], -1)
+        other = (nb != lab[:, None]) & (nb >= 0)
+        same_pair = [(nb[:, i] == nb[:, j]) & other[:, i] for i, j in ((0, 1), (1, 2), (0, 2))]
+        return np.logical_or.reduce(same_pair)
+
+    teeth = teeth_of(raw)
+    assert teeth[tip] and teeth[~np.isin(np.arange(len(F)), np.flatnonzero(wedge))].sum() >= 2
+    cleaned, changed = remove_teeth(garment, raw)
+    assert changed >= 2
+    assert cleaned[tip] == 2  # the pointed panel keeps its tip
+    left = teeth_of(cleaned)
+    near_wedge = np.abs(c[:, 0] - 0.5) < 0.2
+    assert left[tip] and not left[~near_wedge].any()  # along the line no tooth is left
+    assert np.sum(cleaned == 2) >= 0.8 * np.sum(raw == 2)  # the wedge loses at most teeth of its sides
+    changed_faces = np.flatnonzero(cleaned != raw)
+    at_line = np.abs(c[changed_faces, 1] - 0.3 - 0.4 * c[changed_faces, 0]) < 1.5 / N
+    assert np.all(at_line | near_wedge[changed_faces])  # only boundary faces change
