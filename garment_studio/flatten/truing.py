@@ -5,13 +5,13 @@ the true seam crosses the triangles (the network's labels on any mesh, a painted
 correction, a scan or a remeshed export) that is a sawtooth of about one edge
 length, and the flattened pieces inherit it: their outlines zigzag and their
 seam lengths come out too long by the zigzag.  Pattern makers "true" such lines
-by hand.  Here every boundary run between two panels, from junction to
-junction, is replaced by its least-squares cubic B-spline with knots every few
-triangles (a low-pass), and its zigzagging vertices move across the boundary onto
-that curve, projected back onto the draped surface, the interior vertices beside
-them following.  The labels, faces and
-vertex order stay the same; the two panels of a seam share the moved vertices,
-so their sides stay equal.
+by hand.  Here every boundary run (between two panels, from junction to junction,
+or along the mesh's own edge between seams: a scan's ragged hem) is replaced by
+its least-squares cubic B-spline with knots every few triangles (a low-pass).  Its
+zigzagging vertices move across the boundary onto that curve, projected back onto
+the draped surface, and the interior vertices beside them follow.  The labels,
+faces and vertex order stay the same; the two panels of a seam share the moved
+vertices, so their sides stay equal.
 
 Only zigzags move (turns one way and back within the surface): a boundary that
 follows mesh edges along the seam, such as every corpus garment's true labels,
@@ -76,12 +76,13 @@ def _edge_faces(topo, n_faces: int) -> np.ndarray:
 
 
 def boundary_runs(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -> list[np.ndarray]:
-    """Vertex chains of the boundaries between two panels, from junction to junction.
+    """Vertex chains of the panel boundaries, from junction to junction.
 
-    A chain ends where three panels meet, on the mesh's own boundary, at a
-    non-manifold edge and at corners (a turn of more than CORNER_ANGLE over one
-    knot spacing).  A closed boundary with no such vertex is one chain whose
-    first and last vertex are the same.
+    The boundaries between two panels end where three panels meet, on the mesh's
+    own edge and at non-manifold edges; the mesh's own edge (hems, openings) is cut
+    where a seam meets it.  Every chain is also cut at its corners (a turn of more
+    than CORNER_ANGLE over one knot spacing).  A closed boundary with no such vertex
+    is one chain whose first and last vertex are the same.
     """
     faces = np.asarray(faces, dtype=np.int64)
     labels = np.asarray(labels)
@@ -90,12 +91,26 @@ def boundary_runs(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
     ef = _edge_faces(topo, len(faces))
     two = topo.face_count == 2
     cut = two & (labels[ef[:, 0]] != labels[np.maximum(ef[:, 1], 0)])
-    edges = topo.edges[cut]
-    degree = np.bincount(edges.reshape(-1), minlength=n)
-    fixed = degree != 2
-    fixed[topo.edges[~two].reshape(-1)] = True
-    fixed |= _labels_per_vertex(faces, labels, n) > 2
+    on_edge = np.zeros(n, dtype=bool)
+    on_edge[topo.edges[~two].reshape(-1)] = True
+    panels = _labels_per_vertex(faces, labels, n)
+    seams = topo.edges[cut]
+    degree = np.bincount(seams.reshape(-1), minlength=n)
+    runs = _chains(seams, (degree != 2) | on_edge | (panels > 2))
+    rim = topo.edges[topo.face_count == 1]
+    degree = np.bincount(rim.reshape(-1), minlength=n)
+    non_manifold = np.zeros(n, dtype=bool)
+    non_manifold[topo.edges[topo.face_count > 2].reshape(-1)] = True
+    runs += _chains(rim, (degree != 2) | (panels > 1) | non_manifold)
+    spacing = knot_spacing(vertices, faces)
+    out = []
+    for run in runs:
+        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), vertices, spacing))
+    return out
 
+
+def _chains(edges: np.ndarray, fixed: np.ndarray) -> list[list[int]]:
+    """The edges joined into chains that end at ``fixed`` vertices (closed loops whole)."""
     neighbours: dict[int, list[int]] = {}
     for a, b in edges.tolist():
         neighbours.setdefault(a, []).append(b)
@@ -115,18 +130,15 @@ def boundary_runs(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
         return chain
 
     runs = []
-    for v in np.flatnonzero(fixed & (degree > 0)).tolist():
-        for w in neighbours[v]:
-            if (min(v, w), max(v, w)) not in used:
-                runs.append(walk(v, w))
+    for v in sorted(neighbours):
+        if fixed[v]:
+            for w in neighbours[v]:
+                if (min(v, w), max(v, w)) not in used:
+                    runs.append(walk(v, w))
     for a, b in edges.tolist():  # closed loops that meet no fixed vertex
-        if (a, b) not in used:
+        if (min(a, b), max(a, b)) not in used:
             runs.append(walk(a, b))
-    spacing = knot_spacing(vertices, faces)
-    out = []
-    for run in runs:
-        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), vertices, spacing))
-    return out
+    return runs
 
 
 def _labels_per_vertex(faces: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
@@ -180,7 +192,8 @@ def boundary_turns(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) 
 
     The turn is intrinsic, pi minus the sum of the triangle angles at the vertex in
     the panel of lower label (so its sign is the same along a boundary between two
-    panels), and 0 off the boundaries, at junctions and on the mesh's own edge.  A
+    panels; on the mesh's own edge, in its one panel), and 0 off the boundaries and
+    at junctions.  A
     seam that bends with the cloth (a fold, a gather) does not turn; a cut through the
     triangles zigzags, turning one way and back with every edge or two.
     """
@@ -202,11 +215,15 @@ def boundary_turns(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) 
     count = np.bincount(vertex, minlength=n)
     first = np.searchsorted(vertex, np.arange(n))  # each vertex's panel of lowest label
     topo = edge_topology(faces)
-    open_edge = np.zeros(n, dtype=bool)
-    open_edge[topo.edges[topo.face_count != 2].reshape(-1)] = True  # no turn to measure there
+    rim = np.zeros(n, dtype=bool)
+    rim[topo.edges[topo.face_count == 1].reshape(-1)] = True
+    odd = np.zeros(n, dtype=bool)
+    odd[topo.edges[topo.face_count > 2].reshape(-1)] = True
     out = np.zeros(n)
-    two = np.flatnonzero((count == 2) & ~open_edge)
+    two = np.flatnonzero((count == 2) & ~rim & ~odd)
     out[two] = np.pi - sums[first[two]]
+    one = np.flatnonzero((count == 1) & rim & ~odd)  # the mesh's own edge inside one panel
+    out[one] = np.pi - sums[first[one]]
     return out
 
 
@@ -274,8 +291,14 @@ def true_vertices(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
     ids = np.flatnonzero(moved)
     if len(ids) == 0:
         return V.copy()
+    topo = edge_topology(F)
+    edges = topo.edges
     _, _, on_surface = igl.point_mesh_squared_distance(target[ids], V, F)
-    edges = edge_topology(F).edges
+    # On the mesh's own edge there is no surface beyond: those vertices move in their
+    # tangent plane (the moves are a fraction of an edge).
+    rim = np.zeros(len(V), dtype=bool)
+    rim[edges[topo.face_count == 1].reshape(-1)] = True
+    on_surface[rim[ids]] = target[ids[rim[ids]]]
     n = len(V)
     adjacency = sp.coo_matrix((np.ones(2 * len(edges)), (edges.reshape(-1), edges[:, ::-1].reshape(-1))), shape=(n, n))
     adjacency = adjacency.tocsr()

@@ -37,8 +37,13 @@ def _line_labels(V, F):
     return _clean(V, F, (c[:, 1] > 0.3 + 0.4 * c[:, 0]).astype(np.int64))
 
 
-def _boundary_vertices(F, labels):
-    return np.unique(np.concatenate([r for r in boundary_runs(np.zeros((F.max() + 1, 3)), F, labels)]))
+def _seam_vertices(F, labels):
+    """The vertices on edges between two panels."""
+    pairs = {}
+    for f, face in enumerate(F):
+        for k in range(3):
+            pairs.setdefault(tuple(sorted((face[k], face[(k + 1) % 3]))), set()).add(labels[f])
+    return np.unique([v for e, labs in pairs.items() if len(labs) == 2 for v in e])
 
 
 def _distance_to_line(P):
@@ -49,7 +54,7 @@ def test_a_cut_through_the_triangles_becomes_a_straight_seam_on_the_surface():
     V, F = _sheet()
     labels = _line_labels(V, F)
     W = true_vertices(V, F, labels)
-    ids = _boundary_vertices(F, labels)
+    ids = _seam_vertices(F, labels)
     inner = ids[(V[ids, 0] > 1e-9) & (V[ids, 0] < 1 - 1e-9)]
     before, after = _distance_to_line(V[inner]), _distance_to_line(W[inner])
     edge = 1.0 / N
@@ -71,8 +76,29 @@ def test_a_seam_along_mesh_edges_does_not_move_even_where_the_cloth_folds():
     col = np.isclose(grid(N, N)[0][:, 0], 0.5)
     V[col, 0] = 0.5  # the seam's vertices on their line
     labels = (V[F].mean(axis=1)[:, 0] > 0.5).astype(np.int64)
-    assert np.abs(boundary_turns(V, F, labels)).max() < ZIGZAG_TURN
+    assert np.abs(boundary_turns(V, F, labels)[_seam_vertices(F, labels)]).max() < ZIGZAG_TURN
     assert np.array_equal(true_vertices(V, F, labels), V)
+
+
+def test_a_ragged_mesh_edge_is_trued_in_its_tangent_plane_and_a_straight_one_stays():
+    V, F = _sheet()
+    c = V[F].mean(axis=1)
+    keep = c[:, 1] < 0.7 + 0.2 * c[:, 0]  # cut off by a slanted line: a ragged hem
+    used, local = np.unique(F[keep], return_inverse=True)
+    V, F = V[used], local.reshape(-1, 3)
+    labels = np.zeros(len(F), dtype=np.int64)
+    W = true_vertices(V, F, labels)
+    # The hem's vertices (those off the sheet's own straight sides and bottom).
+    hem = np.unique(np.concatenate([r for r in boundary_runs(V, F, labels)]))
+    hem = hem[(V[hem, 0] > 1e-9) & (V[hem, 0] < 1 - 1e-9) & (V[hem, 1] > 0.5)]
+
+    def off(P):
+        return np.abs(P[:, 1] - 0.7 - 0.2 * P[:, 0]) / np.sqrt(1.04)
+
+    assert np.mean(off(W[hem])) < 0.6 * np.mean(off(V[hem]))
+    assert np.allclose(W[:, 2], 0.0)
+    straight = (V[:, 1] < 1e-9) | (V[:, 0] < 1e-9) | (V[:, 0] > 1 - 1e-9)
+    assert np.array_equal(W[straight], V[straight])  # the sheet's straight sides do not move
 
 
 def test_a_corner_of_a_zigzag_boundary_stays_sharp():
@@ -83,7 +109,7 @@ def test_a_corner_of_a_zigzag_boundary_stays_sharp():
     local = (c[:, :2] - 0.5) @ rot
     labels = _clean(V, F, np.all(np.abs(local) < 0.25, axis=1).astype(np.int64))
     W = true_vertices(V, F, labels)
-    ids = _boundary_vertices(F, labels)
+    ids = _seam_vertices(F, labels)
 
     def off_square(P):
         q = np.abs((P[:, :2] - 0.5) @ rot)
@@ -91,7 +117,8 @@ def test_a_corner_of_a_zigzag_boundary_stays_sharp():
 
     assert off_square(W[ids]).max() < off_square(V[ids]).max()
     assert np.mean(off_square(W[ids])) < 0.6 * np.mean(off_square(V[ids]))
-    assert len(boundary_runs(V, F, labels)) == 4  # the loop is cut at its four corners, which stay
+    seam_runs = [r for r in boundary_runs(V, F, labels) if np.isin(r, ids).all()]
+    assert len(seam_runs) == 4  # the loop is cut at its four corners, which stay
     corners = 0.5 + np.array([[s, t] for s in (-0.25, 0.25) for t in (-0.25, 0.25)]) @ rot.T
     for corner in corners:
         # The trued boundary reaches into every corner as far as the labels did (a
