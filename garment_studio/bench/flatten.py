@@ -41,6 +41,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--repeat", type=int, default=3, help="timing repetitions (best is reported)")
     parser.add_argument("-o", "--output", default="benchmark_flatten.md", help="markdown file to write")
     parser.add_argument(
+        "--truing",
+        action="store_true",
+        help="only measure seam truing: piece perimeters against the true patterns on the test split's "
+        "garments and their remeshed copies, trued and not (a few minutes)",
+    )
+    parser.add_argument(
         "--corners",
         action="store_true",
         help="only measure corner placement against the true patterns and which segments stay held (about a minute)",
@@ -286,6 +292,107 @@ def _corner_report(corpus) -> list[str]:
     return out
 
 
+def _perimeters(pattern) -> dict[str, float]:
+    """Outline length (mm) of every piece."""
+    out = {}
+    for p in pattern.pieces:
+        o = p.outline()
+        out[p.name] = float(np.linalg.norm(p.vertices[o] - p.vertices[np.roll(o, -1)], axis=1).sum())
+    return out
+
+
+def _true_perimeters(cg, garment) -> dict[str, float]:
+    """Outer outline length (mm) of every true pattern piece, by canonical panel name."""
+    from garment_studio.flatten.metrics import truth_vertex_positions
+    from garment_studio.mesh.topology import boundary_loops, submesh
+
+    corners = cg.pattern_corners_cm() * 10.0
+    out = {}
+    for label in np.unique(garment.labels):
+        fids = np.flatnonzero(garment.labels == label)
+        _, F, vmap = submesh(garment.vertices, garment.faces, fids)
+        P = truth_vertex_positions(F, corners[fids], len(vmap))
+        loop = boundary_loops(F)[0]
+        out[garment.label_names[label]] = float(np.linalg.norm(P[loop] - P[np.roll(loop, -1)], axis=1).sum())
+    return out
+
+
+def truing_effect(cg) -> list[dict]:
+    """Piece perimeters against the true pattern's, seams trued and not, on the garment and
+    on its isotropically remeshed copy (true labels moved by nearest face: a scan)."""
+    from garment_studio.flatten.result import to_pattern
+    from garment_studio.flatten.solver import Toggles, Weights, prepare, run
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.psg import extract_psg
+    from garment_studio.segment.remesh import RemeshError, remesh
+
+    garment = cg.load()
+    names = tuple(canonical_label(n, warn=False) for n in garment.label_names)
+    garment = garment.with_labels(garment.labels, names)
+    truth = _true_perimeters(cg, garment)
+    rows = []
+    for variant in ("original", "remeshed"):
+        g = garment
+        if variant == "remeshed":
+            try:
+                g = remesh(garment, 1.0)
+            except RemeshError as exc:
+                print(f"bench flatten: {cg.name}: remeshing failed ({exc}); skipped", file=sys.stderr)
+                continue
+        try:
+            match = extract_psg(g)
+        except ValueError as exc:
+            print(f"bench flatten: {cg.name} ({variant}): no template fits ({exc}); skipped", file=sys.stderr)
+            continue
+        row = {"name": cg.name, "variant": variant}
+        for on in (False, True):
+            system = prepare(g, match, true_seams=on)
+            pattern = to_pattern(system, run(system, Weights(), Toggles()), Weights(), Toggles())
+            excess = [v / truth[k] - 1.0 for k, v in _perimeters(pattern).items() if k in truth and truth[k] > 0]
+            row["trued" if on else "raw"] = float(np.mean(excess)) if excess else float("nan")
+            if on:
+                row["moved"] = int(np.sum(np.any(system.garment.vertices != g.vertices, axis=1)))
+        rows.append(row)
+    return rows
+
+
+def _truing_report(corpus) -> list[str]:
+    rows = []
+    for i, cg in enumerate(corpus, 1):
+        print(f"bench flatten: truing {i}/{len(corpus)} {cg.name}", file=sys.stderr)
+        rows += truing_effect(cg)
+    out = [
+        "## Seam truing: piece perimeters over the true pattern's (true labels, built-in templates)",
+        "",
+        "Remeshed: an isotropic remesh of the garment with its true labels moved by nearest face, so the",
+        "seams cross the triangles as on a scan.  Mean per piece of (perimeter / true perimeter - 1).",
+        "",
+        "| garment | mesh | untrued | trued | vertices moved |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['name']} | {r['variant']} | {100 * r['raw']:+.2f} % | {100 * r['trued']:+.2f} % | {r['moved']} |"
+        )
+    for variant in ("original", "remeshed"):
+        sel = [r for r in rows if r["variant"] == variant]
+        if sel:
+            out.append(
+                f"| mean | {variant} | {100 * np.mean([r['raw'] for r in sel]):+.2f} % | "
+                f"{100 * np.mean([r['trued'] for r in sel]):+.2f} % | {sum(r['moved'] for r in sel)} |"
+            )
+    original = {r["name"]: r["raw"] for r in rows if r["variant"] == "original"}
+    pairs = [(r, original[r["name"]]) for r in rows if r["variant"] == "remeshed" and r["name"] in original]
+    if pairs:
+        out += [
+            "",
+            "Remeshed copies against their own garment's original mesh (mean |perimeter excess difference|): "
+            f"untrued {100 * np.mean([abs(r['raw'] - o) for r, o in pairs]):.2f} points, "
+            f"trued {100 * np.mean([abs(r['trued'] - o) for r, o in pairs]):.2f} points.",
+        ]
+    return out
+
+
 def run(args) -> int:
     from garment_studio.mesh.corpus import iter_corpus
 
@@ -293,6 +400,13 @@ def run(args) -> int:
     if not corpus:
         print("garment-studio: no corpus garments found", file=sys.stderr)
         return 1
+    if getattr(args, "truing", False):
+        chosen = [cg for cg in corpus if cg.split == "test"] or corpus
+        chosen = chosen[: args.limit] if args.limit else chosen
+        out = ["# Flattening benchmark: seam truing", ""] + _truing_report(chosen)
+        Path(args.output).write_text("\n".join(out) + "\n", encoding="utf-8")
+        print("\n".join(out))
+        return 0
     if getattr(args, "corners", False):
         out = ["# Flattening benchmark: corners", ""] + _corner_report(corpus[: args.limit] if args.limit else corpus)
         Path(args.output).write_text("\n".join(out) + "\n", encoding="utf-8")
