@@ -724,9 +724,13 @@ def flatten(
     )
 
 
-def finished_frame(garment: Garment, outlines: dict[str, PanelOutline], uvs: dict[str, np.ndarray]) -> FlattenFrame:
+def finished_frame(
+    garment: Garment, outlines: dict[str, PanelOutline], uvs: dict[str, np.ndarray], labels: np.ndarray | None = None
+) -> FlattenFrame:
     """A final frame for UVs restored from a project, with its stretch metrics recomputed.
 
+    ``labels`` are those the pattern was flattened with: the stretch is measured
+    against the garment with its seams trued by them, as the flattening was.
     There is no solver state behind it, so it carries no Pattern: export asks
     for a flatten first.
     """
@@ -735,6 +739,10 @@ def finished_frame(garment: Garment, outlines: dict[str, PanelOutline], uvs: dic
     mod, _ = _probe("garment_studio.flatten.metrics", "stretch_ratios", "stretch_D")
     if mod is not None:
         V3 = garment.vertices_mm
+        if labels is not None:
+            from garment_studio.flatten.truing import true_vertices
+
+            V3 = true_vertices(V3, garment.faces, labels)
         for name, uv in uvs.items():
             o = outlines[name]
             ru, rv = mod.stretch_ratios(V3[o.vertex_map], o.faces, uv)

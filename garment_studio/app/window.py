@@ -811,7 +811,9 @@ class MainWindow(QtWidgets.QMainWindow):
             outlines = {n: restored[n] for n in uvs}
             self._restore_uvs = None
             dirty = self.session.dirty
-            self.session.set_frame(core.finished_frame(self.session.garment, outlines, uvs))
+            labels = getattr(psg, "labels", None)
+            labels = labels if labels is not None else (seg.labels if seg is not None else None)
+            self.session.set_frame(core.finished_frame(self.session.garment, outlines, uvs, labels))
             if not dirty:
                 self.session.mark_clean()
             return

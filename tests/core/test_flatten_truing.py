@@ -189,3 +189,24 @@ def test_teeth_flip_but_the_tip_of_a_pointed_panel_stays():
     changed_faces = np.flatnonzero(cleaned != raw)
     at_line = np.abs(c[changed_faces, 1] - 0.3 - 0.4 * c[changed_faces, 0]) < 1.5 / N
     assert np.all(at_line | near_wedge[changed_faces])  # only boundary faces change
+
+
+def test_a_restored_pattern_measures_its_stretch_on_the_trued_garment():
+    from garment_studio.app import core_bridge as core
+    from garment_studio.flatten.metrics import stretch_ratios
+
+    V, F = _sheet()
+    labels = _line_labels(V, F)
+    garment = Garment(V, F, labels=labels, label_names=("below", "above"), units="m")
+    system = prepare(garment)
+    step = run(system, Weights(), Toggles())
+    seg = core.Segmentation(labels, ("below", "above"))
+    outlines, uvs = core._system_outlines(system, seg), core._panel_uvs(system, step, seg)
+    solved = np.full(len(F), np.nan)
+    for name, o in outlines.items():
+        ru, rv = stretch_ratios(system.garment.vertices_mm[o.vertex_map], o.faces, uvs[name])
+        solved[o.face_map] = np.sqrt((ru - 1) ** 2 + (rv - 1) ** 2)
+    restored = core.finished_frame(garment, outlines, uvs, labels).face_stretch
+    assert np.allclose(restored, solved)
+    untrued = core.finished_frame(garment, outlines, uvs).face_stretch
+    assert not np.allclose(untrued, solved)  # the untrued garment is not what was flattened
