@@ -311,6 +311,12 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
     _need("garment_studio.segment.graphcut", "refine")
     from garment_studio.segment.features import face_pairs
     from garment_studio.segment.graphcut import refine as graph_cut
+    from garment_studio.segment.infer import MAX_SEGMENT_FACES, SegmentationError
+
+    if garment.n_faces > MAX_SEGMENT_FACES:
+        raise SegmentationError(
+            f"the mesh has {garment.n_faces:,} faces; the refinement stops at {MAX_SEGMENT_FACES:,}: decimate it first"
+        )
 
     graph = face_pairs(garment)  # the cut needs only the face pairs, not the network's features
     m, k = len(seg.labels), len(seg.names)

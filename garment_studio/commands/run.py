@@ -59,6 +59,10 @@ def run(args) -> int:
     axes = ["--up", args.up, "--front", args.front]
     template = ["--template", args.template] if args.template else []
 
+    from garment_studio.flatten.solver import check_size
+    from garment_studio.mesh.io import read_mesh
+
+    check_size(read_mesh(mesh))  # a garment too big to flatten is refused before it is segmented
     labels = args.labels
     if labels is None:
         labels = str(stem) + "_labels.txt"

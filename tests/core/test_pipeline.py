@@ -35,6 +35,17 @@ def test_run_output_that_is_a_file_is_one_line_error(tmp_path, capsys):
     assert taken.read_text() == "not a folder"
 
 
+def test_run_refuses_a_garment_too_big_to_flatten_before_segmenting_it(tmp_path, capsys, monkeypatch):
+    from garment_studio.flatten import solver
+
+    monkeypatch.setattr(solver, "MAX_FACES", 1000)  # the small skirt has 2068 faces
+    mesh = SAMPLES / "skirt_2002_001" / "skirt_2002_001_sim.obj"
+    assert main(["run", str(mesh), "-o", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "flattening stops at 1,000" in err and "Traceback" not in err
+    assert "== segment" not in err and not list(tmp_path.iterdir())  # nothing was segmented
+
+
 def test_export_can_leave_out_a_piece_that_cannot_be_cut(tmp_path, capsys):
     """One sliver piece must not stop the headless pipeline from cutting the others."""
     from garment_studio.export.adapter import load_pieces

@@ -365,3 +365,9 @@ def test_a_mesh_past_the_face_limit_is_refused_with_a_message(skirt, monkeypatch
     monkeypatch.setattr(infer, "MAX_SEGMENT_FACES", skirt.n_faces - 1)
     with pytest.raises(infer.SegmentationError, match=f"{skirt.n_faces:,} faces.*decimate"):
         infer.segment(skirt, category="skirt")
+    # The app's Refine (the graph cut alone, on hand-edited labels) refuses it too.
+    from garment_studio.app import core_bridge as core
+
+    seg = core.Segmentation(np.asarray(skirt.labels), tuple(skirt.label_names))
+    with pytest.raises(infer.SegmentationError, match="refinement stops at.*decimate"):
+        core.refine(skirt, seg)
