@@ -454,6 +454,22 @@ def segmentation_warnings(garment: Garment, seg: Segmentation | None) -> list[st
     return out
 
 
+def write_decimated(garment: Garment, n_faces: int, path) -> None:
+    """Write ``garment`` decimated to about ``n_faces`` faces to the OBJ ``path``, its labels
+    (if any) moved to the nearest face and written as groups."""
+    from garment_studio.mesh.io import write_obj
+    from garment_studio.segment.remesh import RemeshError, decimate
+
+    if not 4 <= n_faces < garment.n_faces:
+        raise ValueError(f"ask for between 4 and {garment.n_faces - 1:,} faces, not {n_faces:,}")
+    try:
+        # libigl's collapse took 1.8 s for 300k faces and 9.8 s for 1.2M here; never wait forever.
+        small = decimate(garment, n_faces, timeout=max(60.0, garment.n_faces / 5_000))
+    except RemeshError as exc:
+        raise ValueError(f"the decimation failed: {exc}") from None
+    write_obj(small, path)
+
+
 # --------------------------------------------------------------------- PSG
 def labelled(garment: Garment, seg: Segmentation) -> Garment:
     return garment.with_labels(seg.labels, seg.names)

@@ -24,6 +24,9 @@ from garment_studio.resources import ICONS
 ORG, APP = "garment-studio", "Garment Studio"
 MAX_RECENT = 8
 AUTOSAVE_MS = 60_000
+# The decimation dialog suggests half the faces, at most this many (well under the
+# flattening's 500k limit; a 300k-face garment flattens in about 40 s).
+DECIMATE_DEFAULT = 200_000
 FRAME_MS = 250  # redraw the pattern at most 4 times a second while a solve streams frames (a repaint costs ~30 ms)
 
 
@@ -67,6 +70,26 @@ class Dialogs:
             QtWidgets.QMessageBox.Save | QtWidgets.QMessageBox.Discard | QtWidgets.QMessageBox.Cancel,
         )  # fmt: skip
         return {QtWidgets.QMessageBox.Save: "save", QtWidgets.QMessageBox.Discard: "discard"}.get(answer, "cancel")
+
+    def ask_decimation(self, n_faces: int, default_path: Path) -> tuple[int, Path] | None:
+        """(faces to keep, where to write the copy), or None when the user cancels."""
+        if not self.interactive:
+            answer = self.answers.get("decimate")
+            return None if answer is None else (int(answer[0]), Path(answer[1]))
+        default = min(max(n_faces // 2, 1000), DECIMATE_DEFAULT)
+        target, ok = QtWidgets.QInputDialog.getInt(
+            self.window, "Decimate mesh",
+            f"The mesh has {n_faces:,} faces. Faces to keep (segmentation works up to 4M,\n"
+            "flattening up to 500k; a pattern needs far fewer):",
+            default, 100, max(n_faces - 1, 100), 1000,
+        )  # fmt: skip
+        if not ok:
+            return None
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(
+            self.window, "Save the decimated mesh", str(default_path.with_name(f"{default_path.stem}_{target}f.obj")),
+            "OBJ mesh (*.obj)",
+        )  # fmt: skip
+        return (target, Path(path)) if path else None
 
     def ask_recover(self, paths) -> bool:
         if not self.interactive:
@@ -177,7 +200,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.psg_runner.finished.connect(self._on_psg_done)
         self.psg_runner.failed.connect(lambda m, d: self.session.set_psg(None, f"Template match failed: {m}"))
         self.load_runner.finished.connect(self._on_loaded)
-        self.load_runner.failed.connect(lambda m, d: self._job_failed("Could not open the file", m, d))
+        self._load_failure = "Could not open the file"  # or "Could not decimate the mesh"
+        self.load_runner.failed.connect(lambda m, d: self._job_failed(self._load_failure, m, d))
         self.seg_runner.progress.connect(self._on_seg_progress)
         self.seg_runner.finished.connect(self._on_seg_done)
         self.seg_runner.failed.connect(lambda m, d: self._job_failed("Segmentation failed", m, d))
@@ -277,6 +301,13 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         self.recent_menu = m.addMenu("Open &recent")
         self._action("Open &demo garment", self.open_demo, None, "Open the bundled demo garment", m)
+        self._action(
+            "&Decimate mesh…",
+            self.decimate_dialog,
+            None,
+            "Save a copy of the mesh with fewer faces (its labels kept) and open it: for scans and huge exports",
+            m,
+        )
         m.addSeparator()
         self.save_action = self._action(
             "&Save project",
@@ -354,6 +385,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self.cancel_jobs()
         self._psg_timer.stop()
+        self._load_failure = "Could not open the file"
         self.status(f"Opening {path.name}…")
 
         def job(path=path):
@@ -369,6 +401,44 @@ class MainWindow(QtWidgets.QMainWindow):
             _ = (garment.face_adjacency, garment.face_centroids, garment.face_areas)
             picking_structures(garment)
             return path, garment, state
+
+        self.load_runner.submit(job, debounce=False)
+
+    def decimate_dialog(self) -> None:
+        s = self.session
+        if s.garment is None:
+            return
+        answer = self.dialogs.ask_decimation(s.garment.n_faces, Path(s.mesh_path or Path.home() / "garment.obj"))
+        if answer is not None:
+            self.decimate_to(*answer)
+
+    def decimate_to(self, n_faces: int, path, ask: bool = True) -> None:
+        """Write the garment decimated to about ``n_faces`` faces (the current labels moved
+        to the nearest face, as OBJ groups) to ``path`` and open that; the current session
+        stays until it has loaded, and the original file is never touched."""
+        s = self.session
+        path = Path(path)
+        if s.garment is None:
+            return
+        if s.mesh_path is not None and path.resolve() == Path(s.mesh_path).resolve():
+            self._job_failed("Could not decimate the mesh", "choose another file than the mesh itself", None)
+            return
+        if ask and not self.maybe_save():
+            return
+        garment = s.garment if s.seg is None else s.garment.with_labels(s.seg.labels, s.seg.names)
+        self.cancel_jobs()
+        self._psg_timer.stop()
+        self._load_failure = "Could not decimate the mesh"
+        self.status(f"Decimating {garment.n_faces:,} faces to about {n_faces:,}…")
+
+        def job(garment=garment, n_faces=n_faces, path=path):
+            yield core.Progress(None, f"Decimating {garment.n_faces:,} faces to about {n_faces:,}")
+            core.write_decimated(garment, n_faces, path)
+            yield core.Progress(None, f"Reading {path.name}")
+            small = core.load_garment(path)
+            _ = (small.face_adjacency, small.face_centroids, small.face_areas)
+            picking_structures(small)
+            return path, small, None
 
         self.load_runner.submit(job, debounce=False)
 
