@@ -315,7 +315,7 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
 
     if garment.n_faces > MAX_SEGMENT_FACES:
         raise SegmentationError(
-            f"the mesh has {garment.n_faces:,} faces; the refinement stops at {MAX_SEGMENT_FACES:,}: decimate it first"
+            f"the mesh has {garment.n_faces:,} faces; the refinement stops at {MAX_SEGMENT_FACES:,}: decimate the mesh first"
         )
 
     graph = face_pairs(garment)  # the cut needs only the face pairs, not the network's features

@@ -663,6 +663,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._update_busy()
 
     def _job_failed(self, title: str, message: str, details: str | None) -> None:
+        if "decimate the mesh first" in message:  # a mesh too big for the job: the app has the tool
+            message += " (File > Decimate mesh…)"
         self.status(f"{title}: {message}")
         self.dialogs.error(title, f"{message}\n\nThe session is unchanged.", details)
         self._update_busy()

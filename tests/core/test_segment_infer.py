@@ -369,5 +369,5 @@ def test_a_mesh_past_the_face_limit_is_refused_with_a_message(skirt, monkeypatch
     from garment_studio.app import core_bridge as core
 
     seg = core.Segmentation(np.asarray(skirt.labels), tuple(skirt.label_names))
-    with pytest.raises(infer.SegmentationError, match="refinement stops at.*decimate"):
+    with pytest.raises(infer.SegmentationError, match="refinement stops at.*decimate the mesh first"):
         core.refine(skirt, seg)
