@@ -153,7 +153,7 @@ def _flattened_pieces(item):
     g = read_mesh(folder / f"{item.name}_sim.obj", labels=folder / f"{item.name}_face_panels.txt")
     system = prepare(g)
     pattern = to_pattern(system, run(system))
-    return pieces_from_pattern(pattern, np.asarray(g.vertices, float) * g.mm_per_unit)
+    return pieces_from_pattern(pattern, system.garment.vertices_mm)  # the garment as flattened, seams trued
 
 
 def main(argv=None) -> int:

@@ -8,10 +8,9 @@ seam lengths come out too long by the zigzag.  Pattern makers "true" such lines
 by hand.  Here every boundary run (between two panels, from junction to junction,
 or along the mesh's own edge between seams: a scan's ragged hem) is replaced by
 its least-squares cubic B-spline with knots every few triangles (a low-pass).  Its
-zigzagging vertices move across the boundary onto that curve, projected back onto
-the draped surface, and the interior vertices beside them follow.  The labels,
-faces and vertex order stay the same; the two panels of a seam share the moved
-vertices, so their sides stay equal.
+zigzagging vertices move onto that curve, projected back onto the draped surface,
+unless that would fold a triangle.  The labels, faces and vertex order stay the
+same; the two panels of a seam share the moved vertices, so their sides stay equal.
 
 Only zigzags move (turns one way and back within the surface): a boundary that
 follows mesh edges along the seam, such as every corpus garment's true labels,
@@ -22,8 +21,10 @@ are removed before, by :func:`garment_studio.pattern.cleanup.remove_teeth`.
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import dataclass
+
 import numpy as np
-import scipy.sparse as sp
 
 from garment_studio.flatten import bspline
 from garment_studio.mesh.topology import edge_topology
@@ -35,10 +36,12 @@ from garment_studio.mesh.topology import edge_topology
 # the share keeps the spacing from shrinking with the edges on a finer export.
 KNOT_SPACING = 0.05
 MIN_KNOT_EDGES = 6
-# A turn of the boundary by more than this between the chords one knot spacing
-# before and after a vertex is a corner and stays where it is (both runs end there);
-# a sawtooth turns by as much, but only over an edge or two.
+# A corner (a run ends there and the vertex stays) turns by more than CORNER_ANGLE
+# between the chords one knot spacing before and after it, and has most of that turn
+# (CORNER_SHARE) within half a spacing: a smooth curve (an armhole) turns by half as
+# much over the half span, a zigzag only over an edge or two.
 CORNER_ANGLE = np.deg2rad(50.0)
+CORNER_SHARE = 0.8
 # A boundary vertex moves only in a zigzag: where the boundary turns within the
 # surface by more than ZIGZAG_TURN one way and, at most ZIGZAG_GAP vertices on, as
 # far back (see boundary_turns and _zigzag).  Measured: no vertex of the true seams of
@@ -49,30 +52,57 @@ CORNER_ANGLE = np.deg2rad(50.0)
 # 4 and 10 degrees, but then 86 vertices of true seams move).
 ZIGZAG_TURN = np.deg2rad(20.0)
 ZIGZAG_GAP = 2
-# No vertex moves farther than this many times the mean edge length around it: a
-# bound against a projection onto another layer of cloth.
-MAX_MOVE = 2.0
-# The interior vertices within this many rings of a moved boundary vertex follow its
-# move (RELAX_ROUNDS of averaging the neighbours' moves) to make room for it.
-RELAX_RINGS = 2
-RELAX_ROUNDS = 5
 # A move is halved (up to HALVINGS times) where it would turn an incident
 # triangle by more than about 70 degrees or shrink it below 5 % of its area.
 HALVINGS = 8
 
 
-def _edge_faces(topo, n_faces: int) -> np.ndarray:
-    """(e, 2) the faces on either side of every edge (-1 where there is none)."""
-    fe = topo.face_edges.reshape(-1)
-    faces = np.repeat(np.arange(n_faces), 3)
-    order = np.argsort(fe, kind="stable")
-    fe_sorted, f_sorted = fe[order], faces[order]
-    start = np.searchsorted(fe_sorted, np.arange(len(topo.edges)))
-    out = np.full((len(topo.edges), 2), -1, dtype=np.int64)
-    out[:, 0] = f_sorted[start]
-    two = topo.face_count >= 2
-    out[two, 1] = f_sorted[start[two] + 1]
-    return out
+@dataclass(frozen=True)
+class _Mesh:
+    """The topology every step needs, computed once."""
+
+    V: np.ndarray  # (n, 3)
+    F: np.ndarray  # (m, 3)
+    labels: np.ndarray  # (m,) 0..k-1 (unlabelled faces are a panel of their own)
+    edges: np.ndarray  # (e, 2)
+    cut: np.ndarray  # (e,) bool: between two panels
+    rim: np.ndarray  # (e,) bool: on the mesh's own edge
+    odd: np.ndarray  # (n,) bool: on a non-manifold edge
+    panels: np.ndarray  # (n,) how many panels touch each vertex
+
+    @property
+    def rim_vertices(self) -> np.ndarray:
+        out = np.zeros(len(self.V), dtype=bool)
+        out[self.edges[self.rim].reshape(-1)] = True
+        return out
+
+
+def _mesh(vertices, faces, labels) -> _Mesh:
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    labels = np.unique(np.asarray(labels), return_inverse=True)[1].reshape(-1).astype(np.int64)
+    topo = edge_topology(F)
+    side = np.full((len(topo.edges), 2), -1, dtype=np.int64)  # the faces on either side of each edge
+    order = np.argsort(topo.face_edges.reshape(-1), kind="stable")
+    fe, fid = topo.face_edges.reshape(-1)[order], np.repeat(np.arange(len(F)), 3)[order]
+    start = np.searchsorted(fe, np.arange(len(topo.edges)))
+    side[:, 0] = fid[start]
+    two = topo.face_count == 2
+    side[two, 1] = fid[start[two] + 1]
+    odd = np.zeros(len(V), dtype=bool)
+    odd[topo.edges[topo.face_count > 2].reshape(-1)] = True
+    k = int(labels.max()) + 1 if len(labels) else 1
+    keys = np.unique(F.reshape(-1) * k + np.repeat(labels, 3))
+    return _Mesh(
+        V=V,
+        F=F,
+        labels=labels,
+        edges=topo.edges,
+        cut=two & (labels[side[:, 0]] != labels[np.maximum(side[:, 1], 0)]),
+        rim=topo.face_count == 1,
+        odd=odd,
+        panels=np.bincount(keys // k, minlength=len(V)),
+    )
 
 
 def boundary_runs(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -> list[np.ndarray]:
@@ -80,32 +110,25 @@ def boundary_runs(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
 
     The boundaries between two panels end where three panels meet, on the mesh's
     own edge and at non-manifold edges; the mesh's own edge (hems, openings) is cut
-    where a seam meets it.  Every chain is also cut at its corners (a turn of more
-    than CORNER_ANGLE over one knot spacing).  A closed boundary with no such vertex
-    is one chain whose first and last vertex are the same.
+    where a seam meets it.  Every chain is also cut at its corners (CORNER_ANGLE).
+    A closed boundary with no such vertex is one chain whose first and last vertex
+    are the same.
     """
-    faces = np.asarray(faces, dtype=np.int64)
-    labels = np.asarray(labels)
-    n = len(vertices)
-    topo = edge_topology(faces)
-    ef = _edge_faces(topo, len(faces))
-    two = topo.face_count == 2
-    cut = two & (labels[ef[:, 0]] != labels[np.maximum(ef[:, 1], 0)])
-    on_edge = np.zeros(n, dtype=bool)
-    on_edge[topo.edges[~two].reshape(-1)] = True
-    panels = _labels_per_vertex(faces, labels, n)
-    seams = topo.edges[cut]
+    return _runs(_mesh(vertices, faces, labels))
+
+
+def _runs(m: _Mesh) -> list[np.ndarray]:
+    n = len(m.V)
+    seams = m.edges[m.cut]
     degree = np.bincount(seams.reshape(-1), minlength=n)
-    runs = _chains(seams, (degree != 2) | on_edge | (panels > 2))
-    rim = topo.edges[topo.face_count == 1]
+    runs = _chains(seams, (degree != 2) | m.rim_vertices | (m.panels > 2) | m.odd)
+    rim = m.edges[m.rim]
     degree = np.bincount(rim.reshape(-1), minlength=n)
-    non_manifold = np.zeros(n, dtype=bool)
-    non_manifold[topo.edges[topo.face_count > 2].reshape(-1)] = True
-    runs += _chains(rim, (degree != 2) | (panels > 1) | non_manifold)
-    spacing = knot_spacing(vertices, faces)
+    runs += _chains(rim, (degree != 2) | (m.panels > 1) | m.odd)
+    spacing = knot_spacing(m.V, m.F)
     out = []
     for run in runs:
-        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), vertices, spacing))
+        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), m.V, spacing))
     return out
 
 
@@ -141,13 +164,6 @@ def _chains(edges: np.ndarray, fixed: np.ndarray) -> list[list[int]]:
     return runs
 
 
-def _labels_per_vertex(faces: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
-    """(n,) how many panels every vertex touches."""
-    n_labels = int(labels.max()) + 1 if len(labels) else 1
-    keys = np.unique(faces.reshape(-1) * n_labels + np.repeat(labels, 3))
-    return np.bincount(keys // n_labels, minlength=n)
-
-
 def knot_spacing(vertices: np.ndarray, faces: np.ndarray) -> float:
     """The truing splines' knot spacing: KNOT_SPACING of the garment's size, and at
     least MIN_KNOT_EDGES median edge lengths on a coarse mesh."""
@@ -158,33 +174,51 @@ def knot_spacing(vertices: np.ndarray, faces: np.ndarray) -> float:
     return max(KNOT_SPACING * float(np.sqrt(area)), MIN_KNOT_EDGES * edge)
 
 
+def _chord_turns(P: np.ndarray, arc: np.ndarray, reach: float) -> np.ndarray:
+    """(k,) radians between the chords ``reach`` along ``P`` before and after each point
+    (0 where the polyline ends within ``reach``)."""
+    back = np.searchsorted(arc, arc - reach, side="right") - 1
+    ahead = np.searchsorted(arc, arc + reach, side="left")
+    ok = (back >= 0) & (ahead <= len(P) - 1)
+    a = P - P[np.clip(back, 0, len(P) - 1)]
+    b = P[np.clip(ahead, 0, len(P) - 1)] - P
+    cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    return np.where(ok, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+
+
 def _split_at_corners(run: np.ndarray, vertices: np.ndarray, spacing: float) -> list[np.ndarray]:
-    """``run`` cut at its corners: turns of more than CORNER_ANGLE between the chords
-    one knot spacing before and after a vertex (a local maximum of that turn)."""
+    """``run`` cut at its corners (see CORNER_ANGLE), the strongest within a spacing."""
     if len(run) < 5:
         return [run]
-    P = np.asarray(vertices, dtype=np.float64)[run]
+    exact = np.asarray(vertices, dtype=np.float64)[run]
+    P = exact.copy()
+    # Averaged over three vertices, so that the zigzag of the edges does not count.
+    P[1:-1] = (P[:-2] + P[1:-1] + P[2:]) / 3.0
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
-    half = spacing
-    back = np.searchsorted(arc, arc - half, side="right") - 1
-    ahead = np.searchsorted(arc, arc + half, side="left")
-    inner = np.arange(1, len(run) - 1)
-    inner = inner[(back[inner] >= 0) & (ahead[inner] <= len(run) - 1)]
-    if len(inner) == 0:
-        return [run]
-    a = P[inner] - P[np.maximum(back[inner], 0)]
-    b = P[np.minimum(ahead[inner], len(run) - 1)] - P[inner]
-    cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-    turn = np.arccos(np.clip(cos, -1.0, 1.0))
-    cuts = []
-    for k in np.flatnonzero(turn > CORNER_ANGLE):
-        i = inner[k]
-        window = (arc >= arc[i] - half) & (arc <= arc[i] + half)
-        near = np.isin(inner, np.flatnonzero(window))
-        if turn[k] >= turn[near].max() and (not cuts or arc[i] - arc[cuts[-1]] > half):
-            cuts.append(int(i))
-    bounds = [0, *cuts, len(run) - 1]
+    wide = _chord_turns(P, arc, spacing)
+    narrow = _chord_turns(P, arc, 0.5 * spacing)
+    corner = (wide > CORNER_ANGLE) & (narrow > CORNER_SHARE * wide)
+    corner[[0, -1]] = False
+    cuts: list[int] = []
+    for i in np.flatnonzero(corner)[np.argsort(-narrow[corner])]:
+        if all(abs(arc[i] - arc[c]) > spacing for c in cuts):
+            cuts.append(_apex(exact, arc, int(i), spacing))
+    bounds = [0, *sorted(cuts), len(run) - 1]
     return [run[s : e + 1] for s, e in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def _apex(P: np.ndarray, arc: np.ndarray, i: int, spacing: float) -> int:
+    """The vertex within half a spacing of ``i`` farthest from the chord across the
+    corner (one spacing either side): the one nearest to where the two sides meet."""
+    lo = max(int(np.searchsorted(arc, arc[i] - spacing)), 0)
+    hi = min(int(np.searchsorted(arc, arc[i] + spacing)), len(P) - 1)
+    near = np.flatnonzero(np.abs(arc - arc[i]) <= 0.5 * spacing)
+    near = near[(near > 0) & (near < len(P) - 1)]
+    chord = P[hi] - P[lo]
+    off = P[near] - P[lo]
+    along = off @ chord / max(float(chord @ chord), 1e-300)
+    dist = np.linalg.norm(off - along[:, None] * chord, axis=1)
+    return int(near[np.argmax(dist)]) if len(near) else i
 
 
 def boundary_turns(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -193,36 +227,30 @@ def boundary_turns(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) 
     The turn is intrinsic, pi minus the sum of the triangle angles at the vertex in
     the panel of lower label (so its sign is the same along a boundary between two
     panels; on the mesh's own edge, in its one panel), and 0 off the boundaries and
-    at junctions.  A
-    seam that bends with the cloth (a fold, a gather) does not turn; a cut through the
-    triangles zigzags, turning one way and back with every edge or two.
+    at junctions.  A seam that bends with the cloth (a fold, a gather) does not turn;
+    a cut through the triangles zigzags, turning one way and back with every edge or two.
     """
-    faces = np.asarray(faces, dtype=np.int64)
-    labels = np.asarray(labels, dtype=np.int64)
-    n = len(vertices)
-    p = np.asarray(vertices, dtype=np.float64)[faces]
-    angles = np.empty(faces.shape)
+    return _turns(_mesh(vertices, faces, labels))
+
+
+def _turns(m: _Mesh) -> np.ndarray:
+    n = len(m.V)
+    p = m.V[m.F]
+    angles = np.empty(m.F.shape)
     for k in range(3):
         a = p[:, (k + 1) % 3] - p[:, k]
         b = p[:, (k + 2) % 3] - p[:, k]
         cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
         angles[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
-    n_labels = int(labels.max()) + 1 if len(labels) else 1
-    key = faces.reshape(-1) * n_labels + np.repeat(labels, 3)
-    keys, inverse = np.unique(key, return_inverse=True)
-    sums = np.bincount(inverse, weights=angles.reshape(-1))
-    vertex = keys // n_labels
-    count = np.bincount(vertex, minlength=n)
-    first = np.searchsorted(vertex, np.arange(n))  # each vertex's panel of lowest label
-    topo = edge_topology(faces)
-    rim = np.zeros(n, dtype=bool)
-    rim[topo.edges[topo.face_count == 1].reshape(-1)] = True
-    odd = np.zeros(n, dtype=bool)
-    odd[topo.edges[topo.face_count > 2].reshape(-1)] = True
+    n_labels = int(m.labels.max()) + 1 if len(m.labels) else 1
+    keys, inverse = np.unique(m.F.reshape(-1) * n_labels + np.repeat(m.labels, 3), return_inverse=True)
+    sums = np.bincount(inverse.reshape(-1), weights=angles.reshape(-1))
+    first = np.searchsorted(keys // n_labels, np.arange(n))  # each vertex's panel of lowest label
+    rim = m.rim_vertices
     out = np.zeros(n)
-    two = np.flatnonzero((count == 2) & ~rim & ~odd)
+    two = np.flatnonzero((m.panels == 2) & ~rim & ~m.odd)
     out[two] = np.pi - sums[first[two]]
-    one = np.flatnonzero((count == 1) & rim & ~odd)  # the mesh's own edge inside one panel
+    one = np.flatnonzero((m.panels == 1) & rim & ~m.odd)  # the mesh's own edge inside one panel
     out[one] = np.pi - sums[first[one]]
     return out
 
@@ -265,93 +293,44 @@ def true_vertices(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
     """(n, 3) ``vertices`` with every panel boundary trued (see the module docstring)."""
     import igl
 
-    V = np.asarray(vertices, dtype=np.float64)
-    F = np.asarray(faces, dtype=np.int64)
+    m = _mesh(vertices, faces, labels)
+    V, F = m.V, m.F
     spacing = knot_spacing(V, F)
-    normal = np.zeros_like(V)
-    np.add.at(normal, F.reshape(-1), np.repeat(_normals(V, F), 3, axis=0))
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-    turns = boundary_turns(V, F, labels)
+    turns = _turns(m)
     target = V.copy()
     moved = np.zeros(len(V), dtype=bool)
-    for run in boundary_runs(V, F, labels):
-        inner = run[1:-1]
+    for run in _runs(m):
+        if run[0] == run[-1] and len(run) > 4:
+            # A closed loop keeps its first vertex: start it where the boundary turns least.
+            start = int(np.argmin(np.abs(turns[run[:-1]])))
+            run = np.concatenate([run[start:-1], run[: start + 1]])
         rough = _zigzag(turns[run])
         if len(run) < 4 or not rough[1:-1].any():
             continue
-        # Only the move across the boundary within the surface counts: a zigzag of the
-        # cut through the triangles lies in the surface, while a gathered or folded seam
-        # bends with the surface (along its normal) and is the cloth's true edge.
-        tangent = V[run[2:]] - V[run[:-2]]
-        across = np.cross(normal[inner], tangent)
-        across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-300)
-        delta = _smooth_run(V[run], spacing)[1:-1] - V[inner]
-        target[inner] = V[inner] + np.einsum("ij,ij->i", delta, across)[:, None] * across
-        moved[inner] = rough[1:-1]
+        target[run[1:-1]] = _smooth_run(V[run], spacing)[1:-1]
+        moved[run[1:-1]] = rough[1:-1]
     ids = np.flatnonzero(moved)
     if len(ids) == 0:
         return V.copy()
-    topo = edge_topology(F)
-    edges = topo.edges
-    _, _, on_surface = igl.point_mesh_squared_distance(target[ids], V, F)
-    # On the mesh's own edge there is no surface beyond: those vertices move in their
-    # tangent plane (the moves are a fraction of an edge).
-    rim = np.zeros(len(V), dtype=bool)
-    rim[edges[topo.face_count == 1].reshape(-1)] = True
-    on_surface[rim[ids]] = target[ids[rim[ids]]]
-    n = len(V)
-    adjacency = sp.coo_matrix((np.ones(2 * len(edges)), (edges.reshape(-1), edges[:, ::-1].reshape(-1))), shape=(n, n))
-    adjacency = adjacency.tocsr()
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    # Mean length of the edges around every vertex bounds its move.
-    length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
-    around = np.bincount(edges.reshape(-1), weights=np.repeat(length, 2), minlength=n) / np.maximum(degree, 1)
+    # Back onto the draped surface (the spline cuts across its bends); on the mesh's own
+    # edge that can only pull a vertex in, never out beyond the cloth.
     step = np.zeros_like(V)
-    step[ids] = on_surface - V[ids]
-    step[ids[np.linalg.norm(step[ids], axis=1) > MAX_MOVE * around[ids]]] = 0.0
-    step += _relax_step(V, F, adjacency, degree, step, np.asarray(labels))
+    step[ids] = igl.point_mesh_squared_distance(target[ids], V, F)[2] - V[ids]
+    # The flip guard: halve the moves around every triangle they would fold or crush,
+    # and after HALVINGS rounds drop them there, until no triangle is bad.
     n0 = _normals(V, F)
     a0 = np.linalg.norm(n0, axis=1)
-    scale = np.ones(n)
-    for _ in range(HALVINGS):
+    scale = np.ones(len(V))
+    # Ends: each round past HALVINGS drops at least one move, and with none left no
+    # triangle has changed.
+    for halving in itertools.count():
         W = V + scale[:, None] * step
         n1 = _normals(W, F)
         a1 = np.linalg.norm(n1, axis=1)
         bad = (np.einsum("ij,ij->i", n1, n0) < 0.3 * a1 * a0) | (a1 < 0.05 * a0)
         if not bad.any():
             return W
-        scale[np.unique(F[bad].reshape(-1))] *= 0.5
-    scale[np.unique(F[bad].reshape(-1))] = 0.0
-    return V + scale[:, None] * step
-
-
-def _relax_step(V, F, adjacency, degree, step, labels) -> np.ndarray:
-    """Moves of the interior vertices near the moved boundary vertices that keep their
-    triangles in shape: the boundary's moves ``step`` spread over RELAX_RINGS rings
-    (RELAX_ROUNDS of neighbour averaging of the moves, the boundaries held), each
-    vertex then projected back onto the surface.  Without them a zigzag's tip could
-    not move onto the line: its neighbours' triangles would fold.  Averaging the
-    moves rather than the positions leaves the mesh untouched where nothing moved."""
-    import igl
-
-    topo = edge_topology(F)
-    ef = _edge_faces(topo, len(F))
-    two = topo.face_count == 2
-    cut = two & (labels[ef[:, 0]] != labels[np.maximum(ef[:, 1], 0)])
-    pinned = np.zeros(len(V), dtype=bool)
-    pinned[topo.edges[cut | ~two].reshape(-1)] = True  # every boundary keeps its own move
-    near = np.linalg.norm(step, axis=1) > 0
-    for _ in range(RELAX_RINGS):
-        near |= (adjacency @ near.astype(np.float64)) > 0
-    free = np.flatnonzero(near & ~pinned)
-    out = np.zeros_like(V)
-    if len(free) == 0:
-        return out
-    D = step.copy()
-    for _ in range(RELAX_ROUNDS):
-        D[free] = (adjacency[free] @ D) / degree[free, None]
-    out[free] = igl.point_mesh_squared_distance(V[free] + D[free], V, F)[2] - V[free]
-    return out
+        scale[np.unique(F[bad].reshape(-1))] *= 0.5 if halving < HALVINGS else 0.0
 
 
 def true_seams(garment, labels: np.ndarray | None = None):

@@ -80,7 +80,7 @@ def test_a_seam_along_mesh_edges_does_not_move_even_where_the_cloth_folds():
     assert np.array_equal(true_vertices(V, F, labels), V)
 
 
-def test_a_ragged_mesh_edge_is_trued_in_its_tangent_plane_and_a_straight_one_stays():
+def test_a_ragged_mesh_edge_is_trued_and_a_straight_one_stays():
     V, F = _sheet()
     c = V[F].mean(axis=1)
     keep = c[:, 1] < 0.7 + 0.2 * c[:, 0]  # cut off by a slanted line: a ragged hem
@@ -210,3 +210,83 @@ def test_a_restored_pattern_measures_its_stretch_on_the_trued_garment():
     assert np.allclose(restored, solved)
     untrued = core.finished_frame(garment, outlines, uvs).face_stretch
     assert not np.allclose(untrued, solved)  # the untrued garment is not what was flattened
+
+
+def test_unlabelled_faces_are_a_panel_of_their_own():
+    V, F = _sheet()
+    labels = _line_labels(V, F)
+    corner_face = int(np.flatnonzero((F == 0).any(axis=1))[0])
+    labels[corner_face] = -1  # an unlabelled face on the sheet's corner
+    turns = boundary_turns(V, F, labels)
+    assert np.all(np.isfinite(turns))
+    shifted = labels.copy()
+    shifted[shifted < 0] = 7  # the same partition under other numbers
+    assert np.array_equal(true_vertices(V, F, labels), true_vertices(V, F, shifted))
+    assert np.allclose(np.abs(turns), np.abs(boundary_turns(V, F, shifted)))  # the sign follows the label order
+
+
+def test_a_round_patch_is_one_smooth_loop_without_false_corners():
+    V, F = _sheet()
+    c = V[F].mean(axis=1)
+    # Radius 0.2: over one knot spacing (0.18) the circle turns by more than CORNER_ANGLE.
+    labels = _clean(V, F, (np.linalg.norm(c[:, :2] - 0.5, axis=1) < 0.2).astype(np.int64))
+    ids = _seam_vertices(F, labels)
+    loops = [r for r in boundary_runs(V, F, labels) if np.isin(r, ids).all()]
+    assert len(loops) == 1 and loops[0][0] == loops[0][-1]  # no corner cuts it
+    W = true_vertices(V, F, labels)
+
+    def off(P):
+        return np.abs(np.linalg.norm(P[:, :2] - 0.5, axis=1) - 0.2)
+
+    assert off(W[ids]).max() < 0.7 * off(V[ids]).max()  # no vertex is left pinned on the zigzag
+    assert np.mean(off(W[ids])) < 0.5 * np.mean(off(V[ids]))
+
+
+def test_on_a_curved_surface_the_trued_seam_stays_on_the_surface():
+    import igl
+
+    uv, F = grid(N, N)
+    angle = uv[:, 0] * np.pi  # half a cylinder of radius 0.3, the grid wrapped round it
+    V = np.column_stack([0.3 * np.cos(angle), uv[:, 1], 0.3 * np.sin(angle)])
+    c = uv[F].mean(axis=1)
+    labels = _clean(V, F, (c[:, 1] > 0.3 + 0.4 * c[:, 0]).astype(np.int64))
+    W = true_vertices(V, F, labels)
+    moved = np.flatnonzero(np.linalg.norm(W - V, axis=1) > 0)
+    assert len(moved) > 10
+    distance, _, _ = igl.point_mesh_squared_distance(W[moved], V, F)
+    assert np.sqrt(distance).max() < 1e-9  # on the triangles, not on a chord across them
+
+
+def test_no_triangle_folds_where_a_move_would_fold_it():
+    V, F = _sheet()
+    labels = _line_labels(V, F)
+    free = true_vertices(V, F, labels) - V
+    seam = set(_seam_vertices(F, labels).tolist())
+    # Pull an inner neighbour of every moving vertex almost onto it, ahead of its move:
+    # the triangles between them would turn over if the moves went through unchecked.
+    squeezed = V.copy()
+    for v in np.flatnonzero(np.linalg.norm(free, axis=1) > 1e-4 / N):
+        for f in np.flatnonzero((F == v).any(axis=1)):
+            for w in F[f]:
+                if w not in seam and 0 < V[w, 0] < 1 and 0 < V[w, 1] < 1:
+                    squeezed[w] = V[v] + 0.5 * free[v]
+    W = true_vertices(squeezed, F, labels)
+
+    def signs(X):
+        return np.sign(np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])[:, 2])
+
+    before = signs(squeezed)
+    assert np.all(signs(W)[before > 0] > 0)
+
+
+def test_true_labels_of_corpus_garments_do_not_move():
+    from garment_studio.mesh.corpus import iter_corpus
+
+    garments = [cg for cg in iter_corpus() if cg.split == "test"][:3]
+    if not garments:
+        import pytest
+
+        pytest.skip("../shared/data/garmentcode is not present")
+    for cg in garments:
+        g = cg.load()
+        assert np.array_equal(true_vertices(g.vertices, g.faces, g.labels), g.vertices), cg.name
