@@ -226,6 +226,15 @@ def segments_from_labels(garment, uv_hint: dict | None = None) -> PSGMatch:
     """
     if garment.labels is None:
         raise ValueError("The parameter `garment` has no labels: segment it first or pass --labels")
+    from garment_studio.pattern.cleanup import remove_teeth
+
+    # As the template match does (pattern.cleanup.clean_labels): a tooth cannot be trued.
+    labels, teeth = remove_teeth(garment, garment.labels)
+    used_labels = None
+    if teeth:
+        garment = garment.with_labels(labels)
+        used_labels = labels
+        used_labels.setflags(write=False)
     problems: list[str] = []
     raw: dict[str, dict] = {}
     V = garment.vertices
@@ -343,7 +352,9 @@ def segments_from_labels(garment, uv_hint: dict | None = None) -> PSGMatch:
 
     pairs = _mirror_pairs(garment, panels, diag)
     panels = _unify_mirrors(panels, pairs, raw)
-    return PSGMatch(template="", panels=panels, symmetric_pairs=tuple(pairs), problems=tuple(problems))
+    return PSGMatch(
+        template="", panels=panels, symmetric_pairs=tuple(pairs), problems=tuple(problems), labels=used_labels
+    )
 
 
 def _mirror_pairs(garment, panels: dict, diag: float) -> list[SymmetryPair]:

@@ -290,3 +290,14 @@ def test_true_labels_of_corpus_garments_do_not_move():
     for cg in garments:
         g = cg.load()
         assert np.array_equal(true_vertices(g.vertices, g.faces, g.labels), g.vertices), cg.name
+
+
+def test_the_labels_only_match_removes_teeth_too():
+    from garment_studio.flatten.segments import segments_from_labels
+
+    V, F = _sheet()
+    c = V[F].mean(axis=1)
+    raw = (c[:, 1] > 0.3 + 0.4 * c[:, 0]).astype(np.int64)
+    match = segments_from_labels(Garment(V, F, labels=raw, label_names=("below", "above")))
+    assert match.labels is not None and np.array_equal(match.labels, _clean(V, F, raw))
+    assert not np.array_equal(match.labels, raw)
