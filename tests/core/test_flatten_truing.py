@@ -3,6 +3,8 @@ smooth, boundaries that follow mesh edges (folded or not) and corners stay."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from garment_studio.flatten.result import to_pattern
@@ -301,3 +303,30 @@ def test_the_labels_only_match_removes_teeth_too():
     match = segments_from_labels(Garment(V, F, labels=raw, label_names=("below", "above")))
     assert match.labels is not None and np.array_equal(match.labels, _clean(V, F, raw))
     assert not np.array_equal(match.labels, raw)
+
+
+def test_the_flatten_command_writes_the_trued_garment_so_its_obj_reproduces_the_report(tmp_path):
+    import json
+
+    from garment_studio.cli import main
+    from garment_studio.flatten.metrics import stretch_D
+    from garment_studio.mesh.io import read_mesh, write_labels, write_obj
+
+    V, F = _sheet()
+    garment = Garment(V, F, labels=_line_labels(V, F), label_names=("below", "above"), units="m")
+    write_obj(garment.with_labels(None, ()), tmp_path / "sheet.obj")
+    write_labels(tmp_path / "sheet_labels.txt", garment.labels, garment.label_names)
+    for flag in ([], ["--no-truing"]):
+        stem = tmp_path / ("raw" if flag else "trued")
+        args = ["flatten", str(tmp_path / "sheet.obj"), "--labels", str(tmp_path / "sheet_labels.txt")]
+        assert main([*args, "--template", "none", "-o", str(stem), *flag]) == 0
+        out = read_mesh(f"{stem}.obj")
+        report = json.loads(Path(f"{stem}.json").read_text())
+        moved = not np.allclose(out.vertices, 1000.0 * V)
+        assert moved == (not flag)  # the OBJ holds the garment as flattened
+        for label, name in enumerate(out.label_names):
+            faces = np.flatnonzero(out.labels == label)
+            uv = out.corner_uvs[faces].reshape(-1, 2)
+            tri = np.arange(3 * len(faces)).reshape(-1, 3)
+            D = stretch_D(out.vertices[out.faces[faces]].reshape(-1, 3), tri, uv)
+            assert abs(D - report["pieces"][name]["D"]) < 1e-6, name  # recomputed from the OBJ alone
