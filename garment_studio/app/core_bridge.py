@@ -454,19 +454,23 @@ def segmentation_warnings(garment: Garment, seg: Segmentation | None) -> list[st
     return out
 
 
-def write_decimated(garment: Garment, n_faces: int, path) -> None:
+def write_decimated(garment: Garment, n_faces: int, path):
     """Write ``garment`` decimated to about ``n_faces`` faces to the OBJ ``path``, its labels
-    (if any) moved to the nearest face and written as groups."""
+    (if any) moved to the nearest face and written as groups.
+
+    A generator: yields None while the decimation runs (closing it stops the
+    decimation, and nothing is written).
+    """
     from garment_studio.mesh.io import write_obj
-    from garment_studio.segment.remesh import RemeshError, decimate
+    from garment_studio.segment.remesh import RemeshError, decimate_steps
 
     if not 4 <= n_faces < garment.n_faces:
         raise ValueError(f"ask for between 4 and {garment.n_faces - 1:,} faces, not {n_faces:,}")
     try:
         # libigl's collapse took 1.8 s for 300k faces and 9.8 s for 1.2M here; never wait forever.
-        small = decimate(garment, n_faces, timeout=max(60.0, garment.n_faces / 5_000))
+        small = yield from decimate_steps(garment, n_faces, timeout=max(60.0, garment.n_faces / 5_000))
     except RemeshError as exc:
-        raise ValueError(f"the decimation failed: {exc}") from None
+        raise ValueError(str(exc)) from None
     write_obj(small, path)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import textwrap
 import time
 from pathlib import Path
@@ -16,6 +17,7 @@ from garment_studio.app import core_bridge as core
 from garment_studio.app import project as projfile
 from garment_studio.app.canvas import PatternCanvas
 from garment_studio.app.controls import SEAM_OFF_MM, FlattenPanel, MetricsPanel, QAPanel, SegmentationPanel
+from garment_studio.app.procworker import HEARTBEAT
 from garment_studio.app.session import Session
 from garment_studio.app.view3d import MeshView, picking_structures
 from garment_studio.app.workers import JobRunner
@@ -85,8 +87,9 @@ class Dialogs:
         )  # fmt: skip
         if not ok:
             return None
+        stem = re.sub(r"(_\d+f)+$", "", default_path.stem)  # a copy of a copy is not named x_4000f_2000f
         path, _ = QtWidgets.QFileDialog.getSaveFileName(
-            self.window, "Save the decimated mesh", str(default_path.with_name(f"{default_path.stem}_{target}f.obj")),
+            self.window, "Save the decimated mesh", str(default_path.with_name(f"{stem}_{target}f.obj")),
             "OBJ mesh (*.obj)",
         )  # fmt: skip
         return (target, Path(path)) if path else None
@@ -199,6 +202,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.flat_runner = JobRunner("flatten", 150, self)
         self.psg_runner.finished.connect(self._on_psg_done)
         self.psg_runner.failed.connect(lambda m, d: self.session.set_psg(None, f"Template match failed: {m}"))
+        self.load_runner.progress.connect(self._set_progress)
         self.load_runner.finished.connect(self._on_loaded)
         self._load_failure = "Could not open the file"  # or "Could not decimate the mesh"
         self.load_runner.failed.connect(lambda m, d: self._job_failed(self._load_failure, m, d))
@@ -407,8 +411,12 @@ class MainWindow(QtWidgets.QMainWindow):
     def decimate_dialog(self) -> None:
         s = self.session
         if s.garment is None:
+            self.status("Open a garment first")
             return
-        answer = self.dialogs.ask_decimation(s.garment.n_faces, Path(s.mesh_path or Path.home() / "garment.obj"))
+        source = Path(s.mesh_path or Path.home() / "garment.obj")
+        if not os.access(source.parent, os.W_OK):  # the bundled demo in an installed app
+            source = Path(self._last_dir()) / source.name
+        answer = self.dialogs.ask_decimation(s.garment.n_faces, source)
         if answer is not None:
             self.decimate_to(*answer)
 
@@ -418,6 +426,8 @@ class MainWindow(QtWidgets.QMainWindow):
         stays until it has loaded, and the original file is never touched."""
         s = self.session
         path = Path(path)
+        if path.suffix.lower() != ".obj":
+            path = path.with_name(path.name + ".obj")  # the copy is always an OBJ
         if s.garment is None:
             return
         if s.mesh_path is not None and path.resolve() == Path(s.mesh_path).resolve():
@@ -433,7 +443,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
         def job(garment=garment, n_faces=n_faces, path=path):
             yield core.Progress(None, f"Decimating {garment.n_faces:,} faces to about {n_faces:,}")
-            core.write_decimated(garment, n_faces, path)
+            for _ in core.write_decimated(garment, n_faces, path):
+                yield HEARTBEAT  # Esc stops the decimation here
             yield core.Progress(None, f"Reading {path.name}")
             small = core.load_garment(path)
             _ = (small.face_adjacency, small.face_centroids, small.face_areas)

@@ -21,9 +21,12 @@ from garment_studio.mesh.errors import (
     UnknownFormatError,
     UnreadableFileError,
 )
-from garment_studio.mesh.garment import Garment
+from garment_studio.mesh.garment import UNLABELLED, Garment
 from garment_studio.mesh.validate import clean_mesh
 from garment_studio.util import atomic_write
+
+# The group / line name the writers give faces without a label; it reads back as unlabelled.
+UNLABELLED_NAME = "unlabelled"
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 LABEL_SOURCES = ("auto", "file", "uv", "none")
@@ -179,9 +182,13 @@ def _ply_label_names(path: Path) -> list[str]:
 
 # ------------------------------------------------------------------ labels
 def _names_to_labels(names) -> tuple[np.ndarray, tuple[str, ...]]:
-    """Integer labels and a name table, names in order of first appearance."""
+    """Integer labels and a name table, names in order of first appearance; the name
+    the writers give unlabelled faces (UNLABELLED_NAME) reads back as unlabelled (-1)."""
     table: dict[str, int] = {}
-    labels = np.array([table.setdefault(str(n), len(table)) for n in names], dtype=np.int64)
+    labels = np.array(
+        [UNLABELLED if str(n) == UNLABELLED_NAME else table.setdefault(str(n), len(table)) for n in names],
+        dtype=np.int64,
+    )
     return labels, tuple(table)
 
 
@@ -379,7 +386,7 @@ def write_obj(garment: Garment, path, corner_uvs: np.ndarray | None = None) -> N
             groups = [("", np.arange(len(F)))]
         else:
             groups = [
-                (garment.label_names[lab] if lab >= 0 else "unlabelled", np.flatnonzero(garment.labels == lab))
+                (garment.label_names[lab] if lab >= 0 else UNLABELLED_NAME, np.flatnonzero(garment.labels == lab))
                 for lab in np.unique(garment.labels)
             ]
         for name, ids in groups:
@@ -417,4 +424,4 @@ def write_labels(path, labels: np.ndarray, label_names) -> None:
     """Write one label name per face (the corpus ``*_face_panels.txt`` format)."""
     names = list(label_names)
     with atomic_write(path, "w", encoding="utf-8") as out:
-        out.write("\n".join(names[i] if i >= 0 else "unlabelled" for i in labels) + "\n")
+        out.write("\n".join(names[i] if i >= 0 else UNLABELLED_NAME for i in labels) + "\n")

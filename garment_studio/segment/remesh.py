@@ -9,6 +9,8 @@ come from the nearest face of the original.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from garment_studio.mesh.garment import Garment
@@ -96,12 +98,20 @@ class RemeshError(RuntimeError):
 
 
 def _decimate_child(conn, V, F, n, memory_bytes):
+    import os
     import resource
 
     import igl
 
-    # Bound the child's memory: on some meshes libigl's collapse loop never ends and grows.
-    resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
+    # Bound the child's memory: on some meshes libigl's collapse loop never ends and
+    # grows.  The forked child starts with the parent's address space (the app's is
+    # gigabytes), so the bound is on top of that.
+    try:
+        with open("/proc/self/statm", encoding="ascii") as statm:
+            current = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+        resource.setrlimit(resource.RLIMIT_AS, (current + memory_bytes, current + memory_bytes))
+    except (OSError, ValueError):
+        pass  # no /proc (not Linux): the time limit still holds
     try:
         U, G, _J, _I = igl.decimate(V, F, n)
         conn.send((np.asarray(U), np.asarray(G)))
@@ -116,6 +126,17 @@ def decimate(garment: Garment, n_faces: int, timeout: float = 20.0) -> Garment:
     t-shirt with a collar: it loops and allocates gigabytes), so it runs in a
     forked child with a time and memory limit; past them :class:`RemeshError`.
     """
+    steps = decimate_steps(garment, n_faces, timeout)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+def decimate_steps(garment: Garment, n_faces: int, timeout: float = 20.0, poll: float = 0.1):
+    """:func:`decimate` as a generator: yields None every ``poll`` seconds while the
+    child works and returns the decimated garment; closing it stops the child."""
     import multiprocessing as mp
     import os
     import signal
@@ -136,12 +157,15 @@ def decimate(garment: Garment, n_faces: int, timeout: float = 20.0) -> Garment:
         finally:
             os._exit(0)
     send.close()
+    deadline = time.monotonic() + timeout
     try:
-        if not receive.poll(timeout):
-            raise RemeshError(f"decimation to {n_faces} faces did not finish within {timeout:.0f} s")
+        while not receive.poll(poll):
+            if time.monotonic() > deadline:
+                raise RemeshError(f"decimation to {n_faces} faces did not finish within {timeout:.0f} s")
+            yield
         result = receive.recv()
     except EOFError:
-        raise RemeshError("decimation failed (the worker process died)") from None
+        raise RemeshError("decimation failed: its process died (out of memory?)") from None
     finally:
         try:
             os.kill(pid, signal.SIGKILL)
