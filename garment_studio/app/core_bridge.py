@@ -91,6 +91,7 @@ class FlattenFrame:
     face_stretch: np.ndarray | None = None  # (m,) per garment face, NaN where not flattened
     pattern: object = None  # flatten.pattern_file.Pattern of a final frame (for export)
     outlines: dict | None = None  # the solver's panels (it may drop stray islands), keyed like ``uvs``
+    vertices_mm: np.ndarray | None = None  # (n, 3) the garment as flattened (seams trued), of a final frame
 
 
 @dataclass(frozen=True)
@@ -747,6 +748,7 @@ def flatten(
         _face_stretch(garment, system, step),
         pattern,
         outlines,
+        system.garment.vertices_mm,
     )
 
 
@@ -806,5 +808,6 @@ def export(frame: FlattenFrame, garment: Garment, path, **options) -> Path:
 
     if frame is None or frame.pattern is None:
         raise NotAvailable("there is no finished pattern to export: flatten first")
-    pieces = pieces_from_pattern(frame.pattern, garment.vertices_mm)
+    # The 3D placement of each piece from the garment as it was flattened (its seams trued).
+    pieces = pieces_from_pattern(frame.pattern, garment.vertices_mm if frame.vertices_mm is None else frame.vertices_mm)
     return api.export_pattern(pieces, path, api.ExportOptions(**options))
