@@ -47,6 +47,8 @@ def _stage(name: str, argv: list[str]) -> None:
 
 def run(args) -> int:
     from garment_studio.cli import UserError
+    from garment_studio.flatten.solver import check_size
+    from garment_studio.mesh.io import read_mesh
     from garment_studio.resources import demo_garment
 
     mesh = Path(args.mesh) if args.mesh else demo_garment()
@@ -58,9 +60,6 @@ def run(args) -> int:
     stem = out / mesh.name.removesuffix("_sim.obj").removesuffix(mesh.suffix)
     axes = ["--up", args.up, "--front", args.front]
     template = ["--template", args.template] if args.template else []
-
-    from garment_studio.flatten.solver import check_size
-    from garment_studio.mesh.io import read_mesh
 
     check_size(read_mesh(mesh))  # a garment too big to flatten is refused before it is segmented
     labels = args.labels
