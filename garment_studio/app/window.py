@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import re
@@ -415,7 +416,8 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         source = Path(s.mesh_path or Path.home() / "garment.obj")
         if not os.access(source.parent, os.W_OK):  # the bundled demo in an installed app
-            source = Path(self._last_dir()) / source.name
+            folders = [Path(p).parent for p in self.recent_files()] + [Path.home()]
+            source = next((d for d in folders if os.access(d, os.W_OK)), Path.home()) / source.name
         answer = self.dialogs.ask_decimation(s.garment.n_faces, source)
         if answer is not None:
             self.decimate_to(*answer)
@@ -443,8 +445,9 @@ class MainWindow(QtWidgets.QMainWindow):
 
         def job(garment=garment, n_faces=n_faces, path=path):
             yield core.Progress(None, f"Decimating {garment.n_faces:,} faces to about {n_faces:,}")
-            for _ in core.write_decimated(garment, n_faces, path):
-                yield HEARTBEAT  # Esc stops the decimation here
+            with contextlib.closing(core.write_decimated(garment, n_faces, path)) as steps:
+                for _ in steps:
+                    yield HEARTBEAT  # Esc stops the decimation here (closing the steps kills it)
             yield core.Progress(None, f"Reading {path.name}")
             small = core.load_garment(path)
             _ = (small.face_adjacency, small.face_centroids, small.face_areas)

@@ -103,6 +103,15 @@ def _decimate_child(conn, V, F, n, memory_bytes):
 
     import igl
 
+    # Die with the parent (a worker stopped mid-decimation must not leave this running;
+    # the signal follows the forking thread, which waits for the child anyway).
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux
     # Bound the child's memory: on some meshes libigl's collapse loop never ends and
     # grows.  The forked child starts with the parent's address space (the app's is
     # gigabytes), so the bound is on top of that.

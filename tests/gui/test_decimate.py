@@ -75,3 +75,18 @@ def test_decimating_onto_the_mesh_itself_is_refused(window, tmp_path):
     window.decimate_to(1000, path, ask=False)
     assert window.dialogs.log[-1][0] == "Could not decimate the mesh"
     assert s.garment is garment and s.mesh_path == path
+
+
+def test_the_copy_goes_to_a_writable_folder_when_the_mesh_lies_in_a_read_only_one(window, qtbot, monkeypatch, tmp_path):
+    from garment_studio.app import window as window_module
+
+    _open_demo(window, qtbot)
+    mesh_folder = Path(window.session.mesh_path).parent
+    real_access = window_module.os.access
+    monkeypatch.setattr(
+        window_module.os, "access", lambda p, mode: Path(p) != mesh_folder and real_access(p, mode)
+    )  # the bundled demo of an installed app
+    asked = []
+    monkeypatch.setattr(window.dialogs, "ask_decimation", lambda n, default: asked.append(default))
+    window.decimate_dialog()
+    assert asked and asked[0].parent != mesh_folder and real_access(asked[0].parent, window_module.os.W_OK)
