@@ -734,6 +734,7 @@ def flatten(
     pattern = to_pattern(system, step, weights, toggles)
     metrics = pattern_metrics(pattern, system.garment)  # the garment with its seams trued
     metrics["energies"] = dict(step.energies)
+    metrics["truing"] = system.cache.get("truing")
     metrics["rows"] = metric_rows(metrics)
     failed = step.energies.get("failed_panels") or []
     problems = [f"panel {n!r} could not be flattened" for n in failed] + pin_notes

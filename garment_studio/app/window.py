@@ -1076,7 +1076,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self._pending_frame = None
         self.session.set_frame(frame)
         self.session.mark_dirty()
-        self.status("Flattened" + ("" if frame.energy is None else f": energy {frame.energy:.4g}"))
+        truing = (frame.metrics or {}).get("truing") or {}
+        trued = (
+            f"; seams trued ({truing['vertices_moved']} boundary vertices moved, at most {truing['max_move_mm']:.1f} mm)"
+            if truing.get("vertices_moved")
+            else ""
+        )
+        self.status("Flattened" + ("" if frame.energy is None else f": energy {frame.energy:.4g}") + trued)
         self.flatten_done.emit()
 
     def _on_pattern_changed(self) -> None:

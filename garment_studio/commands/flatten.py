@@ -143,6 +143,13 @@ def run(args) -> int:
     system = prepare(garment, match, true_seams=not args.no_truing)
     if not system.panels:
         raise UserError("no panel could be flattened: " + "; ".join(system.problems))
+    truing = system.cache.get("truing")
+    if truing and truing["vertices_moved"]:
+        print(
+            f"garment-studio: seams trued: {truing['vertices_moved']} boundary vertices moved onto smooth curves "
+            f"(at most {truing['max_move_mm']:.1f} mm; --no-truing keeps them)",
+            file=sys.stderr,
+        )
     interactive = sys.stderr.isatty()
     step = None
     for step in solve(system, weights, toggles):
@@ -160,6 +167,7 @@ def run(args) -> int:
     metrics["energies"] = {k: v for k, v in step.energies.items() if isinstance(v, float)}
     metrics["problems"] = list(pattern.problems)
     metrics["template"] = match.template or None
+    metrics["truing"] = system.cache.get("truing")
 
     stem.parent.mkdir(parents=True, exist_ok=True)
     pattern_path = stem.with_name(stem.name + ".pattern.json")

@@ -484,10 +484,14 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
     # The match may have cleaned stray label pieces: flatten the labels it was built on.
     face_labels = getattr(match, "labels", None)
     face_labels = garment.labels if face_labels is None else np.asarray(face_labels)
+    truing = None
     if true_seams:
         from garment_studio.flatten.truing import true_seams as true_garment
 
-        garment = true_garment(garment, face_labels)
+        trued = true_garment(garment, face_labels)
+        move = np.linalg.norm(trued.vertices - garment.vertices, axis=1) * garment.mm_per_unit
+        truing = {"vertices_moved": int(np.count_nonzero(move)), "max_move_mm": float(move.max(initial=0.0))}
+        garment = trued
     mm = garment.mm_per_unit
     up = np.asarray(garment.up, dtype=np.float64)
     mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
@@ -630,6 +634,7 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
         seam_pairs=[],
         problems=problems,
     )
+    system.cache["truing"] = truing
     _build_pairs(system)
     return system
 

@@ -324,6 +324,13 @@ def test_the_flatten_command_writes_the_trued_garment_so_its_obj_reproduces_the_
         report = json.loads(Path(f"{stem}.json").read_text())
         moved = not np.allclose(out.vertices, 1000.0 * V)
         assert moved == (not flag)  # the OBJ holds the garment as flattened
+        shift = np.linalg.norm(out.vertices - 1000.0 * V, axis=1)
+        expected = None if flag else {"vertices_moved": int(np.count_nonzero(shift > 1e-6)), "max_move_mm": shift.max()}
+        if expected is None:
+            assert report["truing"] is None
+        else:  # the report says how far the seams moved
+            assert report["truing"]["vertices_moved"] == expected["vertices_moved"]
+            assert abs(report["truing"]["max_move_mm"] - expected["max_move_mm"]) < 1e-3
         for label, name in enumerate(out.label_names):
             faces = np.flatnonzero(out.labels == label)
             uv = out.corner_uvs[faces].reshape(-1, 2)
