@@ -219,6 +219,12 @@ class FlattenPanel(QtWidgets.QGroupBox):
                     "Right when the template is this garment's own; where a template calls a\n"
                     "curved side straight it pulls the piece out of shape."
                 )
+            if name == "true_seams":
+                box.setToolTip(
+                    "Before flattening, move panel boundaries that zigzag through the triangles\n"
+                    "(model labels, brush strokes, scans) onto smooth curves on the surface.\n"
+                    "Boundaries along mesh edges, folds and gathers never move."
+                )
             box.toggled.connect(lambda on, n=name: self._emit(self.settings.with_toggle(n, on)))
             form.addRow(box)
             self.toggles[name] = box

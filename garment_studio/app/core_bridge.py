@@ -22,13 +22,21 @@ from garment_studio.mesh.io import MESH_FORMATS, read_mesh
 from garment_studio.mesh.topology import boundary_loops, extract_panel
 
 WEIGHT_NAMES = ("w_boundary", "w_sym", "w_stretch", "w_rigid", "alpha", "beta")
-TOGGLE_NAMES = ("boundary_straight", "boundary_curves", "inner_symmetry", "seam_symmetry", "straighten_bent")
+TOGGLE_NAMES = (
+    "boundary_straight",
+    "boundary_curves",
+    "inner_symmetry",
+    "seam_symmetry",
+    "straighten_bent",
+    "true_seams",
+)
 TOGGLE_LABELS = {
     "boundary_straight": "Boundary: straight lines",
     "boundary_curves": "Boundary: curves",
     "inner_symmetry": "Inner symmetry",
     "seam_symmetry": "Seam symmetry",
     "straighten_bent": "Straighten lines the drape bends",
+    "true_seams": "True seam lines",
 }
 # Off by default (see garment_studio.flatten.solver.Toggles.bent): right for a template
 # that is the garment's own, wrong where a template calls a curved side straight.
@@ -145,7 +153,7 @@ PRESETS = {
     "Paper defaults (5/5/5/1, 3/3)": FlattenSettings(),
     "Unconstrained (stretch only)": FlattenSettings(
         tuple({**PAPER_WEIGHTS, "w_boundary": 0.0, "w_sym": 0.0}.items()),
-        tuple((name, False) for name in TOGGLE_NAMES),
+        tuple((name, name == "true_seams") for name in TOGGLE_NAMES),  # truing is not a constraint
     ),
     "Strong boundary (20/5/5/1)": FlattenSettings(tuple({**PAPER_WEIGHTS, "w_boundary": 20.0}.items())),
 }
@@ -582,6 +590,7 @@ class FlattenContext:
     def __init__(self):
         self.seg = None
         self.psg = None
+        self.true_seams = None  # whether ``system`` was prepared with the seams trued
         self.system = None
         self.last_step = None
         self.outlines: dict[str, PanelOutline] = {}
@@ -698,10 +707,11 @@ def flatten(
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
 
-    if not (ctx.seg is seg and ctx.psg is psg and ctx.system is not None):
+    true_seams = settings.toggle["true_seams"]
+    if not (ctx.seg is seg and ctx.psg is psg and ctx.true_seams == true_seams and ctx.system is not None):
         yield Progress(None, "Preparing the flattening")
-        ctx.system = solver.prepare(labelled(garment, seg), psg)
-        ctx.seg, ctx.psg, ctx.last_step, ctx.steps = seg, psg, None, {}
+        ctx.system = solver.prepare(labelled(garment, seg), psg, true_seams=true_seams)
+        ctx.seg, ctx.psg, ctx.true_seams, ctx.last_step, ctx.steps = seg, psg, true_seams, None, {}
         ctx.outlines = _system_outlines(ctx.system, seg)
     system, outlines = ctx.system, ctx.outlines
     weights, toggles = _weights_toggles(settings)

@@ -899,6 +899,8 @@ class MainWindow(QtWidgets.QMainWindow):
             dirty = self.session.dirty
             labels = getattr(psg, "labels", None)
             labels = labels if labels is not None else (seg.labels if seg is not None else None)
+            if not self.session.settings.toggle["true_seams"]:
+                labels = None  # flattened as labelled: measure on the garment as it is
             self.session.set_frame(core.finished_frame(self.session.garment, outlines, uvs, labels))
             if not dirty:
                 self.session.mark_clean()

@@ -52,6 +52,20 @@ def test_straighten_bent_lines_is_off_by_default_and_reaches_the_solver(flat_win
     w.wait_idle(120)
 
 
+def test_true_seam_lines_is_on_by_default_and_reaches_the_preparation(flat_window, qtbot):
+    w = flat_window
+    box = w.flat_panel.toggles["true_seams"]
+    assert box.isChecked() and w.session.frame.metrics["truing"] is not None  # the seams were trued
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        box.setChecked(False)
+    w.wait_idle(60)
+    assert not w.session.settings.toggle["true_seams"]
+    assert w.session.frame.metrics["truing"] is None  # prepared again, as labelled
+    box.setChecked(True)
+    w.wait_idle(120)
+    assert w.session.frame.metrics["truing"] is not None
+
+
 def test_weight_slider_reoptimises_and_metrics_update(flat_window, qtbot, screenshots):
     w = flat_window
     row = w.flat_panel.weights["w_stretch"]
