@@ -351,7 +351,7 @@ def truing_effect(cg) -> list[dict]:
             excess = [v / truth[k] - 1.0 for k, v in _perimeters(pattern).items() if k in truth and truth[k] > 0]
             row["trued" if on else "raw"] = float(np.mean(excess)) if excess else float("nan")
             if on:
-                row["moved"] = int(np.sum(np.any(system.garment.vertices != g.vertices, axis=1)))
+                row["moved"] = system.cache["truing"]["vertices_moved"]
         rows.append(row)
     return rows
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from garment_studio.flatten import bspline
-from garment_studio.mesh.topology import edge_topology
+from garment_studio.mesh.topology import edge_topology, face_adjacency, face_angles
 
 # Knot spacing of the truing splines: this share of sqrt(total area) (40 mm on a
 # shirt), and at least MIN_KNOT_EDGES median edge lengths, so that a knot span
@@ -69,6 +69,7 @@ class _Mesh:
     rim: np.ndarray  # (e,) bool: on the mesh's own edge
     odd: np.ndarray  # (n,) bool: on a non-manifold edge
     panels: np.ndarray  # (n,) how many panels touch each vertex
+    spacing: float  # the truing splines' knot spacing (see knot_spacing)
 
     @property
     def rim_vertices(self) -> np.ndarray:
@@ -82,13 +83,10 @@ def _mesh(vertices, faces, labels) -> _Mesh:
     F = np.asarray(faces, dtype=np.int64)
     labels = np.unique(np.asarray(labels), return_inverse=True)[1].reshape(-1).astype(np.int64)
     topo = edge_topology(F)
-    side = np.full((len(topo.edges), 2), -1, dtype=np.int64)  # the faces on either side of each edge
-    order = np.argsort(topo.face_edges.reshape(-1), kind="stable")
-    fe, fid = topo.face_edges.reshape(-1)[order], np.repeat(np.arange(len(F)), 3)[order]
-    start = np.searchsorted(fe, np.arange(len(topo.edges)))
-    side[:, 0] = fid[start]
-    two = topo.face_count == 2
-    side[two, 1] = fid[start[two] + 1]
+    across = face_adjacency(F, topo)
+    cut = np.zeros(len(topo.edges), dtype=bool)
+    cut[topo.face_edges[(across >= 0) & (labels[:, None] != labels[np.maximum(across, 0)])]] = True
+    cut &= topo.face_count == 2
     odd = np.zeros(len(V), dtype=bool)
     odd[topo.edges[topo.face_count > 2].reshape(-1)] = True
     k = int(labels.max()) + 1 if len(labels) else 1
@@ -98,10 +96,11 @@ def _mesh(vertices, faces, labels) -> _Mesh:
         F=F,
         labels=labels,
         edges=topo.edges,
-        cut=two & (labels[side[:, 0]] != labels[np.maximum(side[:, 1], 0)]),
+        cut=cut,
         rim=topo.face_count == 1,
         odd=odd,
         panels=np.bincount(keys // k, minlength=len(V)),
+        spacing=knot_spacing(V, F),
     )
 
 
@@ -125,10 +124,9 @@ def _runs(m: _Mesh) -> list[np.ndarray]:
     rim = m.edges[m.rim]
     degree = np.bincount(rim.reshape(-1), minlength=n)
     runs += _chains(rim, (degree != 2) | (m.panels > 1) | m.odd)
-    spacing = knot_spacing(m.V, m.F)
     out = []
     for run in runs:
-        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), m.V, spacing))
+        out.extend(_split_at_corners(np.asarray(run, dtype=np.int64), m.V, m.spacing))
     return out
 
 
@@ -235,13 +233,7 @@ def boundary_turns(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) 
 
 def _turns(m: _Mesh) -> np.ndarray:
     n = len(m.V)
-    p = m.V[m.F]
-    angles = np.empty(m.F.shape)
-    for k in range(3):
-        a = p[:, (k + 1) % 3] - p[:, k]
-        b = p[:, (k + 2) % 3] - p[:, k]
-        cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-        angles[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
+    angles = face_angles(m.V, m.F)
     n_labels = int(m.labels.max()) + 1 if len(m.labels) else 1
     keys, inverse = np.unique(m.F.reshape(-1) * n_labels + np.repeat(m.labels, 3), return_inverse=True)
     sums = np.bincount(inverse.reshape(-1), weights=angles.reshape(-1))
@@ -295,7 +287,6 @@ def true_vertices(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
 
     m = _mesh(vertices, faces, labels)
     V, F = m.V, m.F
-    spacing = knot_spacing(V, F)
     turns = _turns(m)
     target = V.copy()
     moved = np.zeros(len(V), dtype=bool)
@@ -307,7 +298,7 @@ def true_vertices(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -
         rough = _zigzag(turns[run])
         if len(run) < 4 or not rough[1:-1].any():
             continue
-        target[run[1:-1]] = _smooth_run(V[run], spacing)[1:-1]
+        target[run[1:-1]] = _smooth_run(V[run], m.spacing)[1:-1]
         moved[run[1:-1]] = rough[1:-1]
     ids = np.flatnonzero(moved)
     if len(ids) == 0:

@@ -167,6 +167,18 @@ def face_adjacency(faces: np.ndarray, topo: EdgeTopology | None = None) -> np.nd
     return out.astype(np.int64)
 
 
+def face_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m, 3) interior angle of every face at each corner (radians)."""
+    p = np.asarray(vertices, dtype=np.float64)[faces]
+    out = np.empty((len(faces), 3))
+    for k in range(3):
+        a = p[:, (k + 1) % 3] - p[:, k]
+        b = p[:, (k + 2) % 3] - p[:, k]
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        out[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
+    return out
+
+
 def face_graph(faces: np.ndarray) -> sp.csr_matrix:
     """Sparse symmetric (m, m) adjacency of faces sharing an edge."""
     adj = face_adjacency(faces)

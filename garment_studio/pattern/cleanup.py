@@ -49,9 +49,8 @@ def remove_teeth(garment, labels: np.ndarray, max_rounds: int = 10) -> tuple[np.
 
     labels = np.asarray(labels).copy()
     adj = garment.face_adjacency
-    faces = np.asarray(garment.faces)
     area = garment.face_areas
-    centre = garment.vertices[faces].mean(axis=1)
+    centre = garment.face_centroids
     reach = TOOTH_REACH * float(np.sqrt(np.mean(area) * 2.0))  # about three edge lengths
     tree = None
     changed = 0

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from garment_studio.mesh.topology import face_angles
 from garment_studio.pattern.labels import canonical_names, display_name, is_known
 from garment_studio.pattern.model import BoundarySegment, Dart, PanelBoundary, PSGMatch, SymmetryPair
 from garment_studio.pattern.template import Template, TemplateSegment
@@ -76,19 +77,6 @@ class _Run:
     count: int
     neighbour: int
     length: float
-
-
-# ----------------------------------------------------------------- geometry
-def _face_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m, 3) interior angle of every face at each corner."""
-    p = V[F]
-    out = np.empty((len(F), 3))
-    for k in range(3):
-        a = p[:, (k + 1) % 3] - p[:, k]
-        b = p[:, (k + 2) % 3] - p[:, k]
-        cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-        out[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
-    return out
 
 
 def _panel_loops(garment, label: int, face_ids: np.ndarray, angle_sum: np.ndarray) -> list[_Loop]:
@@ -426,7 +414,7 @@ def build_panels(garment, window: float | None = None) -> tuple[list[str], dict[
     # labelling from elsewhere is normal input here, not a programming error.
     names = list(canonical_names(garment.label_names, warn=False))
     V, F = garment.vertices, garment.faces
-    angles = _face_angles(V, F)
+    angles = face_angles(V, F)
     problems = []
     present = set(np.unique(garment.labels[garment.labels >= 0]).tolist())
     for i, name in enumerate(garment.label_names):

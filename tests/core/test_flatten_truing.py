@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from garment_studio.flatten.result import to_pattern
 from garment_studio.flatten.solver import Toggles, Weights, prepare, run
@@ -286,8 +287,6 @@ def test_true_labels_of_corpus_garments_do_not_move():
 
     garments = [cg for cg in iter_corpus() if cg.split == "test"][:3]
     if not garments:
-        import pytest
-
         pytest.skip("../shared/data/garmentcode is not present")
     for cg in garments:
         g = cg.load()
