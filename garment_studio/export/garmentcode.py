@@ -93,9 +93,12 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
     """The panels of a GarmentCode specification as export pieces (mm, counter-clockwise).
 
     Curves are sampled with chords of about ``step`` mm and keep their exact
-    Bezier or circle form; stitches become seam partners (reversed or not,
-    judged from where the panels sit in 3D); a stitch between two edges of one
-    panel becomes a dart.
+    Bezier or circle form; stitches become seam partners; a stitch between two
+    edges of one panel becomes a dart.  GarmentCode draws every panel
+    counter-clockwise seen from outside the garment, so two sewn edges run
+    against each other, unless the stitch is marked ``right_wrong`` (right
+    side sewn to wrong side).  (Judging this from where the panels sit in 3D
+    got 9 of the corpus's 488 clear-cut seams wrong.)
     """
     problems = check_spec(spec)
     if problems:
@@ -106,12 +109,16 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
     order += [n for n in pattern["panels"] if n not in order]
 
     partner: dict[tuple[str, int], tuple[str, int]] = {}
+    right_wrong: set[tuple[str, int]] = set()
     for st in pattern.get("stitches", []):
         a, b = st[0], st[1]
         ka, kb = (a["panel"], int(a["edge"])), (b["panel"], int(b["edge"]))
         partner[ka], partner[kb] = kb, ka
+        if len(st) > 2 and st[2] == "right_wrong":
+            right_wrong.update({ka, kb})
 
     pieces = []
+    reversed_names: dict[str, bool] = {}  # made counter-clockwise by reversing the loop
     for name in order:
         panel = pattern["panels"][name]
         verts = np.asarray(panel["vertices"], float) * mm
@@ -146,6 +153,7 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
                     arc=arc,
                     open_edge=other is None,
                     partner=None if other is None else (other[0], f"e{other[1]}"),
+                    partner_reversed=key not in right_wrong,
                     label=str(edge.get("label", "")),
                     dart=other is not None and other[0] == name,
                 )
@@ -161,6 +169,7 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
             category=str(panel.get("label", "")),
             extra={"source": "garmentcode"},
         )
+        reversed_names[name] = oriented(piece) is not piece
         piece = oriented(piece)
         try:
             piece = piece.replace(grain=grain_line(piece, _warp_direction(name, panel)))
@@ -168,7 +177,7 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
             pass  # a broken outline: reading still works, exporting it will say what is wrong
         pieces.append(piece)
 
-    pieces = [_with_reversal(p, pieces) for p in pieces]
+    pieces = [_with_partner_reversal(p, reversed_names) for p in pieces]
     return [_with_darts(p) for p in pieces]
 
 
@@ -185,18 +194,14 @@ def _warp_direction(name: str, panel: dict) -> np.ndarray:
     return d / np.linalg.norm(d) if np.linalg.norm(d) > 0.3 else np.array([0.0, 1.0])
 
 
-def _with_reversal(piece: Piece, pieces: list[Piece]) -> Piece:
-    """Set each seam's direction from the panels' 3D placement: the partner's ends sit nearer crossed or straight."""
-    by = {p.name: p for p in pieces}
+def _with_partner_reversal(piece: Piece, reversed_names: dict[str, bool]) -> Piece:
+    """Seam directions after orienting: reversing a piece flipped its own side (see
+    :func:`reverse_piece`), reversing the partner's piece flips it again (for a
+    dart, the same piece: its two legs still run as before)."""
     segs = []
     for s in piece.segments:
-        if s.partner is not None and s.partner[0] in by:
-            other = by[s.partner[0]].segment(s.partner[1])
-            a = to_3d(s.points[[0, -1]], piece.placement)
-            b = to_3d(other.points[[0, -1]], by[s.partner[0]].placement)
-            straight = np.linalg.norm(a[0] - b[0]) + np.linalg.norm(a[1] - b[1])
-            crossed = np.linalg.norm(a[0] - b[1]) + np.linalg.norm(a[1] - b[0])
-            s = dataclasses.replace(s, partner_reversed=bool(crossed <= straight))
+        if s.partner is not None and reversed_names.get(s.partner[0]):
+            s = dataclasses.replace(s, partner_reversed=not s.partner_reversed)
         segs.append(s)
     return piece.replace(segments=tuple(segs))
 

@@ -185,6 +185,41 @@ def test_notches_match_their_partners(shirt):
     assert n_seams == 2 * len(_spec("shirt_mean")["pattern"]["stitches"])
 
 
+def _two_panel_skirt(back_rotation, right_wrong=False):
+    """Front and back sewn along both sides, both drawn counter-clockwise seen from outside."""
+    edges = [{"endpoints": [i, (i + 1) % 4]} for i in range(4)]
+    front = {"vertices": [[-20, 0], [20, 0], [20, 50], [-20, 50]], "edges": edges, "translation": [0, 50, 15]}
+    back = {"vertices": [[20, 0], [-20, 0], [-20, 50], [20, 50]], "edges": edges, "translation": [0, 50, -15]}
+    front["rotation"], back["rotation"] = [0, 0, 0], back_rotation
+    flag = ["right_wrong"] if right_wrong else []
+    stitches = [
+        [{"panel": "skirt_front", "edge": 1}, {"panel": "skirt_back", "edge": 3}, *flag],
+        [{"panel": "skirt_front", "edge": 3}, {"panel": "skirt_back", "edge": 1}, *flag],
+    ]
+    return {"pattern": {"panels": {"skirt_front": front, "skirt_back": back}, "stitches": stitches}}
+
+
+@pytest.mark.parametrize("back_rotation", [[0, 0, 0], [0, 0, 180]])
+def test_seam_direction_comes_from_the_stitch_not_the_placement(back_rotation):
+    """Sewn edges run against each other (right_wrong: the same way), wherever the panels are placed.
+
+    With the back placed upside down, the ends of each side seam lie nearer
+    crossed, which once decided the direction and got it wrong.
+    """
+    for right_wrong in (False, True):
+        pieces = {p.name: p for p in pieces_from_spec(_two_panel_skirt(back_rotation, right_wrong))}
+        for p in pieces.values():
+            for s in p.segments:
+                if s.partner is None:
+                    continue
+                other = pieces[s.partner[0]].segment(s.partner[1])
+                # In the piece's own frame: the front's side at x = +200 mm runs up, the back's runs down.
+                ends = np.array([s.points[0], s.points[-1]])
+                theirs = np.array([other.points[0], other.points[-1]])
+                theirs = theirs[::-1] if s.partner_reversed else theirs
+                assert np.allclose(ends[:, 1], theirs[:, 1]) != right_wrong, (p.name, s.name, right_wrong)
+
+
 def test_mirrored_pairs_export_once(shirt):
     pairs = mirrored_pairs(shirt)
     assert len(pairs) == 4  # torso front/back and sleeve front/back
