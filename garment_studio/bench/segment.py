@@ -193,12 +193,12 @@ def _eval_items(items, net, card, variant=None):
     return rows
 
 
-def _train_quick(items, minutes, model_cfg, out, densities=None):
+def _train_quick(items, minutes, model_cfg, out, densities=None, synthetic=()):
     from garment_studio.segment.train import TrainConfig, train
 
     kw = {"densities": densities, "remesh_densities": ()} if densities else {}
     cfg = TrainConfig(epochs=10_000, minutes=minutes, model=model_cfg, **kw)
-    gen = train(items, out, cfg, log=lambda m: None)
+    gen = train(items, out, cfg, log=lambda m: None, synthetic=synthetic)
     while True:
         try:
             next(gen)
@@ -232,8 +232,14 @@ def run(args) -> int:
     lines = [
         "# Segmentation benchmark",
         "",
-        f"Model: `{args.model or DEFAULT_MODEL.name}`, trained on {len(card['training']['garments'])} garments "
-        f"({card['training']['epochs']} epochs, {card['training']['train_seconds'] / 60:.1f} min training"
+        f"Model: `{args.model or DEFAULT_MODEL.name}`, trained on {len(card['training']['garments'])} corpus garments"
+        + (
+            f" and {card['training']['specification_garments']} assembled from GarmentCode specifications "
+            "(not draped: sewn and relaxed, see `segment/synthetic.py`)"
+            if card["training"].get("specification_garments")
+            else ""
+        )
+        + f" ({card['training']['epochs']} epochs, {card['training']['train_seconds'] / 60:.1f} min training"
         f" + {card['training'].get('prepare_seconds', 0) / 60:.1f} min data preparation, 1 thread).",
         f"Corpus: {len(items)} garments, {len(test)} in the test split (designs never in training).",
         "Inputs are geometry only.  Accuracy = mean over garments of the share of faces labelled right (eq. 18);",
@@ -279,17 +285,33 @@ def run(args) -> int:
             designs = sorted({it.design for it in items})
             if args.lodo_max:
                 designs = designs[: args.lodo_max]
+            # The shipped model's recipe: with the garments assembled from specifications
+            # when it was trained with them (prepared once for all the folds).
+            synthetic = []
+            if card["training"].get("specification_garments"):
+                from garment_studio.segment.synthetic import spec_garments
+                from garment_studio.segment.train import prepare_synthetic
+
+                specs = root.parent / "garmentcode-specs"
+                if specs.is_dir():
+                    synthetic = prepare_synthetic(spec_garments(specs), log=_log)
+                else:
+                    _log(f"  {specs} is missing: the folds train on the corpus only")
             lrows = []
             for d in designs:
                 held = [it for it in items if it.design == d]
                 rest = [it for it in items if it.design != d]
                 _log(f"leave out design {d} ({len(held)} garments), training {args.lodo_minutes} min")
                 out = Path(tmp) / f"lodo_{d}.pt"
-                _train_quick(rest, args.lodo_minutes, {}, out)
+                _train_quick(rest, args.lodo_minutes, {}, out, synthetic=synthetic)
                 fold = load_model(out)
                 lrows += _eval_items(held, *fold)
+            with_specs = (
+                f", with {len({s.name for s in synthetic})} garments assembled from specifications" if synthetic else ""
+            )
             lines += _rows_table(
-                lrows, f"Leave-one-design-out ({len(designs)} designs, {args.lodo_minutes} min training each)"
+                lrows,
+                f"Leave-one-design-out ({len(designs)} designs, {args.lodo_minutes} min training each{with_specs})",
             )
         if args.ablations:
             from garment_studio.segment.remesh import decimate
@@ -318,7 +340,7 @@ def run(args) -> int:
                     accs.append(evaluate(gt, np.asarray(gt.labels), anet, acard)["before"])
                 arows.append((title, float(np.mean(accs)), c["training"]["epochs"], time.perf_counter() - t0))
             lines += [
-                f"### Ablations (train split, {args.ablation_minutes} min each, all meshes decimated to {small} faces)",
+                f"### Ablations (train split only, {args.ablation_minutes} min each, all meshes decimated to {small} faces)",
                 "",
                 "| configuration | test acc before refinement % | epochs in budget | train+eval s |",
                 "| --- | ---: | ---: | ---: |",

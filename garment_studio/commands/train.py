@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+import time
+from pathlib import Path
 
 HELP = "train the panel segmentation network on the GarmentCode corpus"
 
@@ -13,17 +15,30 @@ def add_arguments(parser) -> None:
         "-o", "--output", default="model.pt", help="weights file; the card (.json) and curve (.png) go beside it"
     )
     parser.add_argument("--epochs", type=int, default=300, help="epochs (default 300, as the paper)")
-    parser.add_argument("--minutes", type=float, default=28.0, help="stop after this much training time (default 28)")
+    parser.add_argument(
+        "--minutes",
+        type=float,
+        default=25.0,
+        help="stop after this much training time (default 25; preparing takes 3-4 more)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
     parser.add_argument("--hidden", type=int, default=None, help="hidden size")
     parser.add_argument("--split", default="train", help="corpus split to train on (default train)")
+    parser.add_argument(
+        "--specs",
+        default=None,
+        help="folder of GarmentCode specifications to assemble into extra training garments "
+        "(default: ../shared/data/garmentcode-specs beside the corpus, when present)",
+    )
+    parser.add_argument("--no-specs", action="store_true", help="train on the corpus garments only")
 
 
 def run(args) -> int:
     from garment_studio.cli import UserError
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
-    from garment_studio.segment.train import TrainConfig, check_split, train
+    from garment_studio.segment.synthetic import spec_garments
+    from garment_studio.segment.train import TrainConfig, check_split, prepare_synthetic, train
 
     root = args.data or default_corpus_root()
     everything = list(iter_corpus(root))
@@ -39,8 +54,19 @@ def run(args) -> int:
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
 
-    log(f"training on {len(items)} garments ({args.split} split of {root})")
-    gen = train(items, args.output, cfg, log=log)
+    synthetic, seconds = [], 0.0
+    specs = None if args.no_specs else Path(args.specs) if args.specs else Path(root).parent / "garmentcode-specs"
+    if specs is not None and (args.specs or specs.is_dir()):
+        if not specs.is_dir():
+            raise UserError(f"--specs {specs}: not a folder")
+        t0 = time.perf_counter()
+        synthetic = prepare_synthetic(spec_garments(specs), cfg, log=log)
+        seconds = time.perf_counter() - t0
+    log(
+        f"training on {len(items)} garments ({args.split} split of {root})"
+        + (f" and {len({s.name for s in synthetic})} assembled from the specifications in {specs}" if synthetic else "")
+    )
+    gen = train(items, args.output, cfg, log=log, synthetic=synthetic, synthetic_seconds=seconds)
     try:
         while True:
             row = next(gen)

@@ -47,7 +47,7 @@ class Sample:
 @dataclass
 class TrainConfig:
     epochs: int = 300
-    minutes: float = 28.0
+    minutes: float = 25.0
     lr: float = 0.002
     coherence_weight: float = 0.1
     category_weight: float = 0.3
@@ -65,6 +65,10 @@ class TrainConfig:
         (0.5, 1.0, 1.0, 1.2),  # wider
         (0.5, 1.0, 1.0, 0.85),  # narrower
     )
+    # Garments assembled from specifications (see segment.synthetic): how many join
+    # each epoch's real garments, and the face counts of their variants.
+    synthetic_per_epoch: int = 21
+    synthetic_densities: tuple = (2500,)
     seed: int = 0
     threads: int = 1
     model: dict = field(default_factory=dict)
@@ -181,6 +185,51 @@ def warp_proportions(garment: Garment, pivot: float, below: float, above: float,
     return garment.replace(vertices=centre + width * flat + np.outer(warped, up))
 
 
+def make_synthetic_samples(garment: Garment, name: str, category: str, classes: list[str], cfg: TrainConfig):
+    """Training variants of a garment assembled from a specification: decimated, and remeshed like a scan."""
+    from garment_studio.segment.features import face_graph_features
+    from garment_studio.segment.remesh import RemeshError, decimate, remesh
+
+    labels = class_labels(garment, classes)
+    mirror = mirror_class_map(garment, labels, len(classes))
+    g = garment.with_labels(labels, classes)
+    variants = []
+    for n in cfg.synthetic_densities:
+        try:
+            variants += [decimate(g, n) if n < g.n_faces else g, remesh(g, n / g.n_faces)]
+        except RemeshError:
+            variants += [g]
+    return [Sample(name, category, face_graph_features(v), np.asarray(v.labels), mirror) for v in variants]
+
+
+def _synthetic_samples_of(job):
+    item, classes, cfg = job
+    return make_synthetic_samples(item.load(), item.name, item.category, classes, cfg)
+
+
+def prepare_synthetic(items, cfg: TrainConfig | None = None, classes=None, log=print, workers: int = 2) -> list[Sample]:
+    """Training samples of garments assembled from specifications (:func:`segment.synthetic.spec_garments`).
+
+    Assembling takes a few seconds a garment, so ``workers`` processes share
+    the work (spawned, not forked: the caller may hold torch's threads).
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from garment_studio.pattern.labels import canonical_labels
+
+    cfg = cfg or TrainConfig()
+    jobs = [(item, list(classes or canonical_labels()), cfg) for item in items]
+    t0 = time.perf_counter()
+    samples: list[Sample] = []
+    with ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
+        for i, made in enumerate(pool.map(_synthetic_samples_of, jobs)):
+            samples += made
+            if (i + 1) % 10 == 0 or i + 1 == len(jobs):
+                log(f"assembled {i + 1}/{len(jobs)} garments from specifications, {time.perf_counter() - t0:.0f} s")
+    return samples
+
+
 def make_samples(garment: Garment, name: str, category: str, classes: list[str], cfg: TrainConfig):
     """The remeshed training variants of one labelled garment."""
     from garment_studio.segment.features import face_graph_features
@@ -209,8 +258,15 @@ def make_samples(garment: Garment, name: str, category: str, classes: list[str],
     return [Sample(name, category, face_graph_features(v), np.asarray(v.labels), mirror) for v in variants]
 
 
-def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=None):
+def train(
+    items, out_path, cfg: TrainConfig | None = None, log=print, classes=None, synthetic=(), synthetic_seconds=0.0
+):
     """Train on corpus garments ``items`` and save the model and its card.
+
+    ``synthetic`` are the samples of extra garments assembled from
+    specifications (:func:`prepare_synthetic`, made with the same ``classes``):
+    each epoch sees every corpus garment and ``cfg.synthetic_per_epoch`` of them;
+    ``synthetic_seconds``, the time their preparation took, goes on the card.
 
     A generator: yields a dict of progress (epoch, loss, accuracy, lr, seconds)
     after every epoch and returns the card.  Stops at ``cfg.epochs`` or when
@@ -241,6 +297,10 @@ def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=No
         category_classes.setdefault(item.category, set()).update(np.unique(made[0].labels).tolist())
         category_loops.setdefault(item.category, set()).add(major_boundary_loops(g.vertices, g.faces))
         log(f"prepared {item.name} ({i + 1}/{len(items)}): {len(made)} variants, {time.perf_counter() - t0:.0f} s")
+    synthetic = list(synthetic)
+    samples += synthetic
+    for s in synthetic:
+        category_classes.setdefault(s.category, set()).update(np.unique(s.labels).tolist())
     prep_seconds = time.perf_counter() - t0
     by_garment: dict[str, list[Sample]] = {}
     for s in samples:
@@ -275,19 +335,22 @@ def train(items, out_path, cfg: TrainConfig | None = None, log=print, classes=No
             "mirror_classes": [classes[k] if k >= 0 else None for k in majority_mirror_map(samples, len(classes))],
             "training": {
                 "garments": [it.name for it in items],
+                "specification_garments": len({s.name for s in synthetic}),
                 "designs": sorted({it.design for it in items}),
                 "epochs": len(history),
                 "train_seconds": round(time.perf_counter() - t_train, 1),
-                "prepare_seconds": round(prep_seconds, 1),
+                "prepare_seconds": round(prep_seconds + synthetic_seconds, 1),
                 "final_train_accuracy": history[-1]["accuracy"] if history else None,
                 "config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in cfg.__dict__.items()},
             },
         }
 
-    names = sorted(by_garment)
+    real = sorted({it.name for it in items})
+    extra = sorted({s.name for s in synthetic})
     for epoch in range(1, cfg.epochs + 1):
         net.train()
         tot_loss = tot_ce = correct = count = 0.0
+        names = real + list(rng.choice(extra, min(len(extra), cfg.synthetic_per_epoch), replace=False) if extra else [])
         for gi in rng.permutation(len(names)):
             options = by_garment[names[gi]]
             s = options[rng.integers(len(options))]
