@@ -18,8 +18,8 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--minutes",
         type=float,
-        default=25.0,
-        help="stop after this much training time (default 25; preparing takes 3-4 more)",
+        default=28.0,
+        help="stop after this much training time (default 28)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
@@ -28,10 +28,10 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--specs",
         default=None,
-        help="folder of GarmentCode specifications to assemble into extra training garments "
-        "(default: ../shared/data/garmentcode-specs beside the corpus, when present)",
+        help="also train on garments assembled from the GarmentCode specifications in this folder "
+        "(e.g. ../shared/data/garmentcode-specs; not the shipped model's recipe, as it did not help: "
+        "see resources/models/segmentation_bench.md)",
     )
-    parser.add_argument("--no-specs", action="store_true", help="train on the corpus garments only")
 
 
 def run(args) -> int:
@@ -55,16 +55,19 @@ def run(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     synthetic, seconds = [], 0.0
-    specs = None if args.no_specs else Path(args.specs) if args.specs else Path(root).parent / "garmentcode-specs"
-    if specs is not None and (args.specs or specs.is_dir()):
-        if not specs.is_dir():
-            raise UserError(f"--specs {specs}: not a folder")
+    if args.specs:
+        if not Path(args.specs).is_dir():
+            raise UserError(f"--specs {args.specs}: not a folder")
         t0 = time.perf_counter()
-        synthetic = prepare_synthetic(spec_garments(specs), cfg, log=log)
+        synthetic = prepare_synthetic(spec_garments(args.specs), cfg, log=log)
         seconds = time.perf_counter() - t0
     log(
         f"training on {len(items)} garments ({args.split} split of {root})"
-        + (f" and {len({s.name for s in synthetic})} assembled from the specifications in {specs}" if synthetic else "")
+        + (
+            f" and {len({s.name for s in synthetic})} assembled from the specifications in {args.specs}"
+            if synthetic
+            else ""
+        )
     )
     gen = train(items, args.output, cfg, log=log, synthetic=synthetic, synthetic_seconds=seconds)
     try:

@@ -47,7 +47,7 @@ class Sample:
 @dataclass
 class TrainConfig:
     epochs: int = 300
-    minutes: float = 25.0
+    minutes: float = 28.0
     lr: float = 0.002
     coherence_weight: float = 0.1
     category_weight: float = 0.3
@@ -346,10 +346,12 @@ def train(
         }
 
     real = sorted({it.name for it in items})
+    real_set = set(real)
     extra = sorted({s.name for s in synthetic})
     for epoch in range(1, cfg.epochs + 1):
         net.train()
         tot_loss = tot_ce = correct = count = 0.0
+        real_loss = []
         names = real + list(rng.choice(extra, min(len(extra), cfg.synthetic_per_epoch), replace=False) if extra else [])
         for gi in rng.permutation(len(names)):
             options = by_garment[names[gi]]
@@ -371,12 +373,16 @@ def train(
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
             opt.step()
             tot_loss += float(loss.detach())
+            if s.name in real_set:
+                real_loss.append(float(loss.detach()))
             tot_ce += float(ce.detach())
             masked = logits.detach().masked_fill(~batch["class_mask"][None, :], -1e4)
             correct += float((masked.argmax(1) == batch["labels"]).float().mean())
             count += 1
         mean_loss = tot_loss / count
-        sched.step(mean_loss)
+        # The schedule follows the corpus garments' loss: the same garments every
+        # epoch, where the assembled ones are a different draw each time.
+        sched.step(float(np.mean(real_loss)) if real_loss else mean_loss)
         elapsed = time.perf_counter() - t_train
         row = {
             "epoch": epoch,
