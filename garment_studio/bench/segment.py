@@ -290,11 +290,13 @@ def run(args) -> int:
             synthetic = []
             if card["training"].get("specification_garments"):
                 from garment_studio.segment.synthetic import spec_garments
-                from garment_studio.segment.train import prepare_synthetic
+                from garment_studio.segment.train import TrainConfig, prepare_synthetic
 
                 specs = root.parent / "garmentcode-specs"
                 if specs.is_dir():
-                    synthetic = prepare_synthetic(spec_garments(specs), log=_log)
+                    densities = card["training"]["config"].get("synthetic_densities", TrainConfig.synthetic_densities)
+                    cfg = TrainConfig(synthetic_densities=tuple(densities))
+                    synthetic = prepare_synthetic(spec_garments(specs), cfg, log=_log)
                 else:
                     _log(f"  {specs} is missing: the folds train on the corpus only")
             lrows = []

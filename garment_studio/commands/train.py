@@ -58,8 +58,13 @@ def run(args) -> int:
     if args.specs:
         if not Path(args.specs).is_dir():
             raise UserError(f"--specs {args.specs}: not a folder")
+        garments = spec_garments(args.specs)
+        if not garments:
+            raise UserError(
+                f"--specs {args.specs}: no *_specification.json of a top, dress, skirt or trousers in this folder"
+            )
         t0 = time.perf_counter()
-        synthetic = prepare_synthetic(spec_garments(args.specs), cfg, log=log)
+        synthetic = prepare_synthetic(garments, cfg, log=log)
         seconds = time.perf_counter() - t0
     log(
         f"training on {len(items)} garments ({args.split} split of {root})"

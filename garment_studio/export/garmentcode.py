@@ -169,8 +169,8 @@ def pieces_from_spec(spec: dict, step: float = 2.0) -> list[Piece]:
             category=str(panel.get("label", "")),
             extra={"source": "garmentcode"},
         )
-        reversed_names[name] = oriented(piece) is not piece
-        piece = oriented(piece)
+        ccw = oriented(piece)
+        reversed_names[name], piece = ccw is not piece, ccw
         try:
             piece = piece.replace(grain=grain_line(piece, _warp_direction(name, panel)))
         except ExportError:
@@ -346,8 +346,11 @@ def spec_from_pieces(pieces: list[Piece], tol: float = 0.5) -> dict:
             done.update({(p.name, s.name), s.partner})
             mine, theirs = edge_ids[(p.name, s.name)], edge_ids[s.partner]
             theirs = theirs[::-1] if s.partner_reversed else theirs
+            # Every panel is written counter-clockwise, so a seam whose sides run the
+            # same way is sewn right side to wrong side (as pieces_from_spec reads it).
+            flag = [] if s.partner_reversed else ["right_wrong"]
             for ea, eb in zip(mine, theirs, strict=True):
-                stitches.append([{"panel": p.name, "edge": ea}, {"panel": s.partner[0], "edge": eb}])
+                stitches.append([{"panel": p.name, "edge": ea}, {"panel": s.partner[0], "edge": eb}, *flag])
     return {
         "pattern": {"panels": panels, "stitches": stitches, "panel_order": [p.name for p in pieces]},
         "parameters": {},

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from garment_studio.export.garmentcode import euler_xyz_to_matrix
+from garment_studio.export.garmentcode import check_spec, euler_xyz_to_matrix
 from garment_studio.mesh.garment import Garment
-from garment_studio.pattern.spec import Spec, read_spec
+from garment_studio.pattern.spec import Spec, SpecError, read_spec
 
 
 def _edge_counts(spec: Spec, spacing: float) -> dict[tuple[str, int], int]:
@@ -53,7 +53,11 @@ def _triangulate(outline: np.ndarray, spacing: float) -> tuple[np.ndarray, np.nd
     import shapely
     from scipy.spatial import Delaunay
 
-    poly = shapely.Polygon(outline).buffer(0)
+    # A self-crossing outline (a panel drawn as a bow tie) keeps all its lobes.
+    parts = shapely.get_parts(shapely.make_valid(shapely.Polygon(outline)))
+    poly = shapely.MultiPolygon([g for g in parts if isinstance(g, shapely.Polygon)])
+    if poly.area < 0.5 * spacing**2:
+        raise ValueError("its outline encloses no area")
     lo, hi = outline.min(axis=0), outline.max(axis=0)
     row = spacing * np.sqrt(3) / 2
     ys = np.arange(lo[1] + row / 2, hi[1], row)
@@ -76,6 +80,8 @@ def _triangulate(outline: np.ndarray, spacing: float) -> tuple[np.ndarray, np.nd
     tri = tri[np.abs(cross) > 1e-6 * spacing**2]
     cross = cross[np.abs(cross) > 1e-6 * spacing**2]
     tri[cross < 0] = tri[cross < 0][:, ::-1]  # counter-clockwise
+    if len(tri) == 0:
+        raise ValueError("no triangle lies inside its outline")
     return points, tri
 
 
@@ -125,7 +131,11 @@ def sew(spec: Spec, placements: dict, spacing: float = 2.0):
             outline.extend(_even_points(e, n)[:-1])  # the last point is the next edge's first
         for index, idx in ids:
             edge_ids[(name, index)] = offset + idx % len(outline)
-        points, tri = _triangulate(np.asarray(outline), spacing)
+        try:
+            points, tri = _triangulate(np.asarray(outline), spacing)
+        except (ValueError, RuntimeError) as exc:  # scipy's QhullError is a RuntimeError
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise SpecError(f"{spec.source or 'specification'}: panel {name!r} cannot be meshed ({reason})") from None
         translation, rotation = placements[name]
         pts3.append(np.column_stack([points, np.zeros(len(points))]) @ euler_xyz_to_matrix(rotation).T + translation)
         faces.append(tri + offset)
@@ -198,14 +208,19 @@ def relax(x, edges, lengths, pairs, iterations: int = 400, sweeps: int = 6):
 def assemble(path, spacing: float = 2.0, iterations: int = 400) -> Garment:
     """A labelled 3D garment (cm, Y up, facing +Z) from a GarmentCode ``*_specification.json``.
 
-    ``spacing`` is the mesh's edge length in the pattern's units (cm).  Face
-    labels are the specification's panel names.
+    ``spacing`` is the mesh's edge length in the specification's units (cm in
+    all of GarmentCode's).  Face labels are the specification's panel names.
+    Raises :class:`SpecError`, naming the file, for one that cannot be sewn.
     """
     from garment_studio.mesh.validate import orient_consistently
 
     spec = read_spec(path)
     raw = json.loads(Path(path).read_text(encoding="utf-8"))
-    panels = raw.get("pattern", raw)["panels"]
+    problems = check_spec(raw)  # edges chain into loops, placements are there...
+    if problems:
+        raise SpecError(f"{path}: {problems[0]}")
+    panels = raw["pattern"]["panels"]
+    cm = 100.0 / float(raw.get("properties", {}).get("units_in_meter", 100))
     placements = {
         n: (np.asarray(panels[n].get("translation", (0, 0, 0)), float), panels[n].get("rotation", (0, 0, 0)))
         for n in spec.panel_order
@@ -219,9 +234,15 @@ def assemble(path, spacing: float = 2.0, iterations: int = 400) -> Garment:
     good = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     # One winding over the whole surface (each panel was triangulated in its own frame).
     faces, _ = orient_consistently(faces[good])
-    x, panel = welded, panel[good]
+    # Drop the vertices no face kept (a dart tip's sliver, a zero-length edge).
+    used, faces = np.unique(faces, return_inverse=True)
     return Garment(
-        x, faces, labels=panel.astype(np.int64), label_names=tuple(spec.panel_order), units="cm", source=spec.source
+        welded[used] * cm,
+        faces.reshape(-1, 3),
+        labels=panel[good].astype(np.int64),
+        label_names=tuple(spec.panel_order),
+        units="cm",
+        source=spec.source,
     )
 
 

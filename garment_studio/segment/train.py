@@ -203,8 +203,14 @@ def make_synthetic_samples(garment: Garment, name: str, category: str, classes: 
 
 
 def _synthetic_samples_of(job):
+    """(samples, None), or ([], the reason) for a specification that cannot be sewn."""
+    from garment_studio.pattern.spec import SpecError
+
     item, classes, cfg = job
-    return make_synthetic_samples(item.load(), item.name, item.category, classes, cfg)
+    try:
+        return make_synthetic_samples(item.load(), item.name, item.category, classes, cfg), None
+    except SpecError as exc:
+        return [], str(exc)
 
 
 def prepare_synthetic(items, cfg: TrainConfig | None = None, classes=None, log=print, workers: int = 2) -> list[Sample]:
@@ -223,8 +229,10 @@ def prepare_synthetic(items, cfg: TrainConfig | None = None, classes=None, log=p
     t0 = time.perf_counter()
     samples: list[Sample] = []
     with ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
-        for i, made in enumerate(pool.map(_synthetic_samples_of, jobs)):
+        for i, (made, problem) in enumerate(pool.map(_synthetic_samples_of, jobs)):
             samples += made
+            if problem:
+                log(f"skipped: {problem}")
             if (i + 1) % 10 == 0 or i + 1 == len(jobs):
                 log(f"assembled {i + 1}/{len(jobs)} garments from specifications, {time.perf_counter() - t0:.0f} s")
     return samples
@@ -382,7 +390,7 @@ def train(
         mean_loss = tot_loss / count
         # The schedule follows the corpus garments' loss: the same garments every
         # epoch, where the assembled ones are a different draw each time.
-        sched.step(float(np.mean(real_loss)) if real_loss else mean_loss)
+        sched.step(sum(real_loss) / len(real_loss) if real_loss else mean_loss)
         elapsed = time.perf_counter() - t_train
         row = {
             "epoch": epoch,

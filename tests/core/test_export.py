@@ -220,6 +220,26 @@ def test_seam_direction_comes_from_the_stitch_not_the_placement(back_rotation):
                 assert np.allclose(ends[:, 1], theirs[:, 1]) != right_wrong, (p.name, s.name, right_wrong)
 
 
+@pytest.mark.parametrize("name", ["shirt_mean", "skirt"])
+def test_seam_directions_survive_writing_and_reading_back(name):
+    """Written panels run counter-clockwise; seams whose sides then run the same way are marked right_wrong."""
+    from garment_studio.export.garmentcode import spec_from_pieces
+
+    spec = _two_panel_skirt([0, 0, 0]) if name == "skirt" else _spec(name)
+    before = pieces_from_spec(spec)
+    after = {p.name: p for p in pieces_from_spec(spec_from_pieces(before))}
+    seams = 0
+    for p in before:
+        q = after[p.name]
+        assert len(q.segments) == len(p.segments)
+        for a, b in zip(p.segments, q.segments):
+            assert (a.partner is None) == (b.partner is None)
+            if a.partner is not None:
+                assert a.partner_reversed == b.partner_reversed, (p.name, a.name)
+                seams += 1
+    assert seams >= 4
+
+
 def test_mirrored_pairs_export_once(shirt):
     pairs = mirrored_pairs(shirt)
     assert len(pairs) == 4  # torso front/back and sleeve front/back

@@ -405,7 +405,7 @@ def test_garmentcode_json_from_polyline_curves():
         assert signed_area(sew_line(back[p.name])) == pytest.approx(signed_area(sew_line(p)), rel=5e-3)
     panels = out["pattern"]["panels"]
     for st in out["pattern"]["stitches"]:
-        assert all(0 <= d["edge"] < len(panels[d["panel"]]["edges"]) for d in st)
+        assert all(0 <= d["edge"] < len(panels[d["panel"]]["edges"]) for d in st[:2])
     n_seams = sum(1 for p in pieces for s in p.segments if s.partner) // 2
     assert len(out["pattern"]["stitches"]) >= n_seams
 

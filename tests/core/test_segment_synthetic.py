@@ -69,7 +69,7 @@ def test_two_rectangles_sewn_on_both_sides_make_an_open_tube(tmp_path):
     assert g.label_names == ("skirt_front", "skirt_back")
     assert set(np.unique(g.labels)) == {0, 1}
     assert len(boundary_loops(g.faces)) == 2  # waist and hem: both side seams are closed
-    # The pressure opened it: a tube 80 cm round (25 cm across as a circle), not a flat pillow.
+    # Still open: a tube 80 cm round (25 cm across as a circle), not a flat pillow.
     width, height, depth = np.ptp(g.vertices, axis=0)
     assert 15 < min(width, depth) and max(width, depth) < 35
     assert 45 < height < 55
@@ -102,11 +102,50 @@ def test_shirt_mean_assembles_to_its_drapes_layout():
         assert np.linalg.norm(ours - theirs) < 12.0, name
 
 
+def test_a_panel_that_cannot_be_sewn_is_refused_naming_the_file(tmp_path):
+    from garment_studio.pattern.spec import SpecError
+
+    path = tube_spec(tmp_path)
+    data = json.loads(path.read_text())
+    data["pattern"]["panels"]["skirt_front"]["vertices"] = [[-20, 0], [0, 0], [20, 0], [10, 0]]  # no area
+    path.write_text(json.dumps(data))
+    with pytest.raises(SpecError, match=r"tube_specification.json: panel 'skirt_front' cannot be meshed"):
+        assemble(path)
+    data = json.loads(tube_spec(tmp_path).read_text())
+    data["pattern"]["panels"]["skirt_front"]["edges"][1]["endpoints"] = [2, 3]  # the loop is broken
+    path.write_text(json.dumps(data))
+    with pytest.raises(SpecError, match="does not end where"):
+        assemble(path)
+
+
+def test_a_panel_drawn_as_a_bow_tie_keeps_both_lobes(tmp_path):
+    path = tube_spec(tmp_path)
+    data = json.loads(path.read_text())
+    data["pattern"]["panels"]["skirt_front"]["vertices"] = [[-20, 0], [20, 50], [20, 0], [-20, 50]]
+    path.write_text(json.dumps(data))
+    g = assemble(path, spacing=2.5)
+    front = g.face_areas[g.labels == 0].sum()
+    assert front == pytest.approx(2 * 0.5 * 50 * 20, rel=0.1)  # two triangles 50 high, meeting in the middle
+    assert len(np.unique(g.faces)) == g.n_vertices  # no vertex left without a face
+
+
 @pytest.mark.skipif(not SPECS.is_dir(), reason="../shared/data/garmentcode-specs not present")
 def test_spec_garments_keep_the_corpus_categories():
+    from garment_studio.pattern.from_spec import garment_type_of
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.spec import read_spec
+
     items = spec_garments(SPECS)
-    assert items and {it.category for it in items} <= {"tshirt", "dress", "skirt", "pants"}
-    assert len({it.design for it in items}) == len(items)
+    assert items and {it.category for it in items} == {"tshirt", "dress", "skirt", "pants"}
+    kinds = {
+        p.name.removesuffix("_specification.json"): garment_type_of(
+            canonical_label(n, warn=False) for n in read_spec(p).panel_order
+        )
+        for p in SPECS.glob("*_specification.json")
+    }
+    # Jumpsuits (and anything else) have no corpus category yet: left out, the rest all in.
+    assert {it.name for it in items} == {n for n, k in kinds.items() if k in ("top", "dress", "skirt", "pants")}
+    assert "jumpsuit" in kinds.values()
 
 
 def test_training_learns_the_classes_of_garments_assembled_from_specifications(tmp_path):
