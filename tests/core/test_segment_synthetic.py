@@ -187,3 +187,12 @@ def test_training_learns_the_classes_of_garments_assembled_from_specifications(t
     assert {"skirt_front", "skirt_back"} < set(card["category_classes"]["skirt"])
     godets = {"skirt_insert_front_0", "skirt_insert_back_0"}
     assert godets <= set(card["category_classes"]["skirt"])
+
+
+@pytest.mark.skipif(not SHIRT.is_file(), reason="corpus not present")
+def test_train_refuses_a_specs_folder_without_specifications(tmp_path, capsys):
+    from garment_studio.cli import main
+
+    assert main(["train", "--specs", str(tmp_path), "-o", str(tmp_path / "m.pt")]) != 0
+    assert "no *_specification.json" in capsys.readouterr().err
+    assert not (tmp_path / "m.pt").exists()
