@@ -15,12 +15,7 @@ def add_arguments(parser) -> None:
         "-o", "--output", default="model.pt", help="weights file; the card (.json) and curve (.png) go beside it"
     )
     parser.add_argument("--epochs", type=int, default=300, help="epochs (default 300, as the paper)")
-    parser.add_argument(
-        "--minutes",
-        type=float,
-        default=28.0,
-        help="stop after this much training time (default 28)",
-    )
+    parser.add_argument("--minutes", type=float, default=28.0, help="stop after this much training time (default 28)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
     parser.add_argument("--hidden", type=int, default=None, help="hidden size")

@@ -22,6 +22,7 @@ import numpy as np
 
 from garment_studio.export.garmentcode import check_spec, euler_xyz_to_matrix
 from garment_studio.mesh.garment import Garment
+from garment_studio.mesh.topology import edge_topology, face_adjacency
 from garment_studio.pattern.spec import Spec, SpecError, read_spec
 
 
@@ -77,15 +78,15 @@ def _triangulate(outline: np.ndarray, spacing: float) -> tuple[np.ndarray, np.nd
     tri = tri[shapely.contains_xy(poly, centre[:, 0], centre[:, 1])]
     a, b, c = (points[tri[:, k]] for k in range(3))
     cross = (b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]
-    tri = tri[np.abs(cross) > 1e-6 * spacing**2]
-    cross = cross[np.abs(cross) > 1e-6 * spacing**2]
+    solid = np.abs(cross) > 1e-6 * spacing**2
+    tri, cross = tri[solid], cross[solid]
     tri[cross < 0] = tri[cross < 0][:, ::-1]  # counter-clockwise
     if len(tri) == 0:
         raise ValueError("no triangle lies inside its outline")
     return points, tri
 
 
-def _flexion_pairs(tri: np.ndarray) -> np.ndarray:
+def _flexion_pairs(tri: np.ndarray, topo) -> np.ndarray:
     """(k, 2) the two far corners of every pair of triangles sharing an edge.
 
     Held at their distance in the flat pattern they give the cloth bending
@@ -93,12 +94,11 @@ def _flexion_pairs(tri: np.ndarray) -> np.ndarray:
     body costs little, a crease within one triangle width a lot, so the
     relaxation cannot crumple the panels into accordion folds.
     """
-    corners = np.concatenate([tri[:, [0, 1, 2]], tri[:, [1, 2, 0]], tri[:, [2, 0, 1]]])  # edge (a, b), far c
-    key = np.sort(corners[:, :2], axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, far = key[order], corners[order, 2]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    return np.column_stack([far[:-1][same], far[1:][same]])
+    across = face_adjacency(tri, topo)
+    f, k = np.nonzero(across > np.arange(len(tri))[:, None])  # every shared edge once
+    g = across[f, k]
+    far_g = tri[g].sum(axis=1) - tri[f, k] - tri[f, (k + 1) % 3]  # edge k joins corners k and k + 1
+    return np.column_stack([tri[f, (k + 2) % 3], far_g])
 
 
 def _even_points(edge, n: int) -> np.ndarray:
@@ -140,8 +140,8 @@ def sew(spec: Spec, placements: dict, spacing: float = 2.0):
         pts3.append(np.column_stack([points, np.zeros(len(points))]) @ euler_xyz_to_matrix(rotation).T + translation)
         faces.append(tri + offset)
         panel_of.append(np.full(len(tri), p))
-        local = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
-        local = np.concatenate([local, _flexion_pairs(tri)])
+        topo = edge_topology(tri)
+        local = np.concatenate([topo.edges, _flexion_pairs(tri, topo)])
         edges.append(local + offset)
         lengths.append(np.linalg.norm(points[local[:, 0]] - points[local[:, 1]], axis=1))
         offset += len(points)

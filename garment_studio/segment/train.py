@@ -185,14 +185,18 @@ def warp_proportions(garment: Garment, pivot: float, below: float, above: float,
     return garment.replace(vertices=centre + width * flat + np.outer(warped, up))
 
 
+def _with_classes(garment: Garment, classes: list[str]):
+    """The garment labelled with class indices, and its mirror class map (see :func:`mirror_class_map`)."""
+    labels = class_labels(garment, classes)
+    return garment.with_labels(labels, classes), mirror_class_map(garment, labels, len(classes))
+
+
 def make_synthetic_samples(garment: Garment, name: str, category: str, classes: list[str], cfg: TrainConfig):
     """Training variants of a garment assembled from a specification: decimated, and remeshed like a scan."""
     from garment_studio.segment.features import face_graph_features
     from garment_studio.segment.remesh import RemeshError, decimate, remesh
 
-    labels = class_labels(garment, classes)
-    mirror = mirror_class_map(garment, labels, len(classes))
-    g = garment.with_labels(labels, classes)
+    g, mirror = _with_classes(garment, classes)
     variants = []
     for n in cfg.synthetic_densities:
         try:
@@ -243,9 +247,7 @@ def make_samples(garment: Garment, name: str, category: str, classes: list[str],
     from garment_studio.segment.features import face_graph_features
     from garment_studio.segment.remesh import RemeshError, decimate, remesh
 
-    labels = class_labels(garment, classes)
-    mirror = mirror_class_map(garment, labels, len(classes))
-    g = garment.with_labels(labels, classes)
+    g, mirror = _with_classes(garment, classes)
     variants = []
     try:
         variants += [decimate(g, n) for n in cfg.densities if n < g.n_faces]
@@ -354,7 +356,6 @@ def train(
         }
 
     real = sorted({it.name for it in items})
-    real_set = set(real)
     extra = sorted({s.name for s in synthetic})
     for epoch in range(1, cfg.epochs + 1):
         net.train()
@@ -381,7 +382,7 @@ def train(
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
             opt.step()
             tot_loss += float(loss.detach())
-            if s.name in real_set:
+            if gi < len(real):  # names lists the corpus garments first
                 real_loss.append(float(loss.detach()))
             tot_ce += float(ce.detach())
             masked = logits.detach().masked_fill(~batch["class_mask"][None, :], -1e4)
