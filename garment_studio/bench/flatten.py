@@ -324,7 +324,7 @@ def truing_effect(cg) -> list[dict]:
     from garment_studio.flatten.solver import Toggles, Weights, prepare, run
     from garment_studio.pattern.labels import canonical_label
     from garment_studio.pattern.psg import extract_psg
-    from garment_studio.segment.remesh import RemeshError, remesh
+    from garment_studio.segment.remesh import RemeshError, isotropic_remesh
 
     garment = cg.load()
     names = tuple(canonical_label(n, warn=False) for n in garment.label_names)
@@ -335,7 +335,7 @@ def truing_effect(cg) -> list[dict]:
         g = garment
         if variant == "remeshed":
             try:
-                g = remesh(garment, 1.0)
+                g = isotropic_remesh(garment)
             except RemeshError as exc:
                 print(f"bench flatten: {cg.name}: remeshing failed ({exc}); skipped", file=sys.stderr)
                 continue
@@ -352,6 +352,8 @@ def truing_effect(cg) -> list[dict]:
             row["trued" if on else "raw"] = float(np.mean(excess)) if excess else float("nan")
             if on:
                 row["moved"] = system.cache["truing"]["vertices_moved"]
+                fits = system.cache["fits"].values()
+                row["held"] = (sum("skip" not in f for f in fits), len(fits))
         rows.append(row)
     return rows
 
@@ -365,21 +367,25 @@ def _truing_report(corpus) -> list[str]:
         "## Seam truing: piece perimeters over the true pattern's (true labels, built-in templates)",
         "",
         "Remeshed: an isotropic remesh of the garment with its true labels moved by nearest face, so the",
-        "seams cross the triangles as on a scan.  Mean per piece of (perimeter / true perimeter - 1).",
+        "seams cross the triangles as on a scan.  Mean per piece of (perimeter / true perimeter - 1);",
+        "segments held: the template segments the trued solve holds straight or on their spline.",
         "",
-        "| garment | mesh | untrued | trued | vertices moved |",
-        "|---|---|---|---|---|",
+        "| garment | mesh | untrued | trued | vertices moved | segments held |",
+        "|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
-            f"| {r['name']} | {r['variant']} | {100 * r['raw']:+.2f} % | {100 * r['trued']:+.2f} % | {r['moved']} |"
+            f"| {r['name']} | {r['variant']} | {100 * r['raw']:+.2f} % | {100 * r['trued']:+.2f} % | {r['moved']} "
+            f"| {r['held'][0]}/{r['held'][1]} |"
         )
     for variant in ("original", "remeshed"):
         sel = [r for r in rows if r["variant"] == variant]
         if sel:
+            held = np.sum([r["held"] for r in sel], axis=0)
             out.append(
                 f"| mean | {variant} | {100 * np.mean([r['raw'] for r in sel]):+.2f} % | "
-                f"{100 * np.mean([r['trued'] for r in sel]):+.2f} % | {sum(r['moved'] for r in sel)} |"
+                f"{100 * np.mean([r['trued'] for r in sel]):+.2f} % | {sum(r['moved'] for r in sel)} "
+                f"| {held[0]}/{held[1]} ({100 * held[0] / max(held[1], 1):.0f} %) |"
             )
     original = {r["name"]: r["raw"] for r in rows if r["variant"] == "original"}
     pairs = [(r, original[r["name"]]) for r in rows if r["variant"] == "remeshed" and r["name"] in original]

@@ -7,8 +7,9 @@ truth).  Reports, per category and overall (mean face accuracy, paper eq. 18):
   accuracy (share of true seam length within one face ring of a predicted
   boundary) and structural consistency (the predicted panel graph -- panels
   and which panels touch -- equal to the true one);
-- remeshed copies of the test garments (decimated then subdivided, so seams
-  no longer follow mesh edges; labels moved by nearest face);
+- remeshed copies of the test garments (isotropic remeshing at the garment's
+  own edge length, so seams no longer follow mesh edges; labels moved by
+  nearest face);
 - the test garments subdivided into four times the faces (seams still on mesh
   edges): what a finer export of the same garment gives;
 - leave-one-design-out (``--lodo``): every group of garments sharing a design
@@ -168,7 +169,7 @@ def _summary(rows: list[dict]) -> list[str]:
 
 def _eval_items(items, net, card, variant=None):
     """Rows of :func:`evaluate` over corpus garments; ``variant`` 'remeshed' or 'subdivided' alters them first."""
-    from garment_studio.segment.remesh import RemeshError, remesh, subdivide
+    from garment_studio.segment.remesh import RemeshError, isotropic_remesh, subdivide
     from garment_studio.segment.train import class_labels
 
     rows = []
@@ -178,7 +179,7 @@ def _eval_items(items, net, card, variant=None):
         g = g.with_labels(truth, card["classes"])
         if variant == "remeshed":
             try:
-                g = remesh(g, 1.0)
+                g = isotropic_remesh(g)
             except RemeshError as exc:
                 _log(f"  {item.name}: remeshing failed ({exc}); skipped")
                 continue
@@ -256,7 +257,7 @@ def run(args) -> int:
     if not args.no_remesh:
         _log("remeshed test garments")
         rrows = _eval_items(test, net, card, variant="remeshed")
-        lines += _rows_table(rrows, "Remeshed test garments (seams off mesh edges)")
+        lines += _rows_table(rrows, "Remeshed test garments (isotropic remeshing: seams off mesh edges)")
         _log("subdivided test garments")
         srows = _eval_items(test, net, card, variant="subdivided")
         lines += _rows_table(srows, "Test garments subdivided into 4x the faces (seams on mesh edges)")

@@ -1,10 +1,16 @@
 """Remeshing for augmentation and evaluation, with labels moved across.
 
 Simulated garments have seams exactly on mesh edges where two panel
-triangulations meet; scans and other exporters do not.  Edge-collapse
-decimation moves vertices across seams, so a decimated (and optionally
-re-subdivided) copy has seams that no longer follow mesh edges; its labels
-come from the nearest face of the original.
+triangulations meet; scans and other exporters do not.  Two ways to get a copy
+whose seams no longer follow mesh edges, labels from the nearest face:
+
+- :func:`remesh` (training augmentation): edge-collapse decimation, then one
+  subdivision.  Cheap and any density, but the collapse also moves the mesh's own
+  edges (hems, necklines) by up to about a coarse edge and leaves them wavy.
+- :func:`isotropic_remesh` (benchmarks): Botsch and Kobbelt's isotropic remeshing
+  (gpytoolbox) at the garment's own edge length, the surface and its open edges
+  kept, labels from the original's nearest face: what a scan or another
+  exporter's mesh of the same garment looks like.
 """
 
 from __future__ import annotations
@@ -193,6 +199,27 @@ def subdivide(garment: Garment, times: int = 1) -> Garment:
 
     V, F = np.asfortranarray(garment.vertices), np.asfortranarray(garment.faces.astype(np.int32))
     U, G = igl.upsample(V, F, int(times))
+    return _rebuild(garment, U, G)
+
+
+def isotropic_remesh(garment: Garment, edge_length: float | None = None, iterations: int = 10) -> Garment:
+    """A copy remeshed isotropically (Botsch and Kobbelt, gpytoolbox's ``remesh_botsch``):
+    about ``edge_length`` long edges (default the garment's median edge), new
+    vertices projected onto the surface, the open edges' vertices kept; labels
+    from the nearest face of the original.  Needs the ``bench`` extra (gpytoolbox)."""
+    try:
+        import gpytoolbox
+    except ImportError:
+        raise RemeshError("isotropic remeshing needs gpytoolbox: pip install 'garment-studio[bench]'") from None
+    V = np.asarray(garment.vertices, dtype=np.float64)
+    F = np.asarray(garment.faces, dtype=np.int32)
+    if edge_length is None:
+        edges = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        edge_length = float(np.median(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
+    try:
+        U, G = gpytoolbox.remesh_botsch(V, F, i=int(iterations), h=float(edge_length), project=True)
+    except Exception as exc:  # noqa: BLE001 - any failure of the C++ remesher is a RemeshError
+        raise RemeshError(f"isotropic remeshing failed: {exc}") from None
     return _rebuild(garment, U, G)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from garment_studio.mesh.io import read_mesh
 from garment_studio.resources import SAMPLES
@@ -27,3 +28,47 @@ def test_face_values_move_onto_the_full_mesh_smoothly_and_in_chunks(monkeypatch)
     # In chunks (as on a million faces) the result is the same.
     monkeypatch.setattr(remesh, "TRANSFER_CHUNK", 333)
     assert np.array_equal(remesh.transfer_face_values(coarse, values, full.vertices, full.faces), out)
+
+
+def _skirt_with_labels():
+    folder = SAMPLES / "skirt_2002_001"
+    return read_mesh(folder / "skirt_2002_001_sim.obj", labels=folder / "skirt_2002_001_face_panels.txt")
+
+
+def _open_edge_vertices(faces):
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    return np.unique(unique[count == 1])
+
+
+def test_isotropic_remesh_moves_seams_off_mesh_edges_and_keeps_the_outline():
+    pytest.importorskip("gpytoolbox")
+    skirt = _skirt_with_labels()
+    out = remesh.isotropic_remesh(skirt)
+    assert 0.8 * skirt.n_faces < out.n_faces < 1.2 * skirt.n_faces
+    # The hem and waist keep their vertices exactly; inside, the vertices are new.
+    rim = out.vertices[_open_edge_vertices(out.faces)]
+    original_rim = skirt.vertices[_open_edge_vertices(skirt.faces)]
+    assert np.abs(rim[:, None, :] - original_rim[None]).max(axis=2).min(axis=1).max() < 1e-9
+    shared = np.abs(out.vertices[:, None, :] - skirt.vertices[None]).max(axis=2).min(axis=1) < 1e-9
+    assert shared.mean() < 0.5
+    # Every panel keeps about its area (labels from the nearest original face).
+    for label in range(len(skirt.label_names)):
+        before = skirt.face_areas[skirt.labels == label].sum()
+        after = out.face_areas[out.labels == label].sum()
+        assert after == pytest.approx(before, rel=0.1)
+
+
+def test_isotropic_remesh_without_gpytoolbox_says_what_to_install(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_gpytoolbox(name, *args, **kwargs):
+        if name == "gpytoolbox":
+            raise ImportError("No module named 'gpytoolbox'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_gpytoolbox)
+    with pytest.raises(remesh.RemeshError, match="pip install"):
+        remesh.isotropic_remesh(_skirt_with_labels())
