@@ -177,6 +177,18 @@ SYM_LIMIT = 0.005
 # 0.5 %: 94.0 % / 78.0 % / 8.41 mm; 1 %: 92.8 % / 83.5 % / 8.59 mm; 2 %: 92.3 % /
 # 85.9 % / 8.64 mm.
 CURVE_LIMIT = 0.005
+# Whether a segment is too bent for a line (STRAIGHT_LIMIT, BENT_MAX) or too far
+# from its spline (CURVE_LIMIT) is judged on its layout with vertex-scale jitter
+# averaged out by this many (1/4, 1/2, 1/4) passes: where a seam crosses the
+# triangles (a scan, a remeshed export, predicted labels) the outline zigzags by
+# about an edge, which is no bend or corner, and holding the line or spline is what
+# straightens it.  Test split with true labels, segments held on the original /
+# isotropically remeshed meshes: no passes 259/330 / 172/327; 4 passes 284/330 /
+# 225/327 (2 passes on the remeshed: 203).  Whole corpus (bench flatten), 0 / 2 / 4 passes: segments held 78.0 / 83.2 /
+# 85.0 %, panels within 1.1x libigl ARAP's truth rms 94.0 / 94.5 / 94.9 %, mean
+# truth rms 8.43 / 8.39 / 8.43 mm, worst garment D over ARAP's 1.77 / 1.93 / 1.95x
+# (dress_1001_001, its armhole curves now held).
+JITTER_PASSES = 4
 # E_stretch is scaled so the paper's default weight (5 against rigid 1) acts as 0.5:
 # measured on 8 corpus garments (66 panels) against their true patterns, the
 # unconstrained result lands closer to the truth than libigl ARAP for 100 % of
@@ -738,6 +750,15 @@ def _bend(pts: np.ndarray, normal: np.ndarray) -> float:
     return float(np.max(np.abs((pts - pts[0]) @ normal)))
 
 
+def _without_jitter(pts: np.ndarray) -> np.ndarray:
+    """``pts`` (a segment's layout) with vertex-scale jitter averaged out, ends fixed:
+    JITTER_PASSES rounds of (1/4, 1/2, 1/4) smoothing."""
+    out = np.array(pts, dtype=np.float64)
+    for _ in range(JITTER_PASSES if len(out) > 2 else 0):
+        out[1:-1] = 0.5 * out[1:-1] + 0.25 * (out[:-2] + out[2:])
+    return out
+
+
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
     """Chord parameters, knots and starting control points of every segment from layout ``X``.
 
@@ -752,8 +773,12 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
             if s.kind == "curve":
                 t, knots, P = bspline.fit_with_correction(pts, s.n_control - 4)
                 fit = {"t": t, "knots": knots, "P": P}
-                arc = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-                res = float(np.max(np.linalg.norm(bspline.basis_matrix(knots, t) @ P - pts, axis=1)))
+                # Whether the spline can follow the outline is judged without the
+                # outline's vertex-scale jitter (see JITTER_PASSES); the fit held is the raw one's.
+                smooth = _without_jitter(pts)
+                ts, ks, Ps = bspline.fit_with_correction(smooth, s.n_control - 4)
+                arc = float(np.sum(np.linalg.norm(np.diff(smooth, axis=0), axis=1)))
+                res = float(np.max(np.linalg.norm(bspline.basis_matrix(ks, ts) @ Ps - smooth, axis=1)))
                 if res > CURVE_LIMIT * arc:
                     # Its control points cannot follow this outline (a corner inside the
                     # segment, or too few control points): forcing it would fold the piece.
@@ -768,7 +793,7 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                 if line is not None:
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
-                    bend = _bend(pts, nrm)
+                    bend = _bend(_without_jitter(pts), nrm)
                     if bend > BENT_MAX * length:
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
@@ -943,7 +968,9 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             if line is None:
                 continue
             own = _chord_fit(pts, pts[0], pts[-1])
-            if own is not None and _bend(pts, own[1]) > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
+            if own is not None and _bend(_without_jitter(pts), own[1]) > PIN_LINE_LIMIT * np.linalg.norm(
+                pts[-1] - pts[0]
+            ):
                 continue
             t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}

@@ -569,3 +569,32 @@ def test_a_garment_past_the_face_limit_is_refused_with_a_message(monkeypatch):
     monkeypatch.setattr(solver, "MAX_FACES", g.n_faces - 1)
     with pytest.raises(solver.FlattenError, match=f"{g.n_faces:,} faces.*decimate"):
         prepare(g)
+
+
+def test_lines_and_curves_of_a_remeshed_garment_are_held_despite_the_jitter(monkeypatch):
+    """On a mesh whose seams cross the triangles the outline zigzags by about an edge;
+    that is no bend or corner, so the template's lines and curves are still held."""
+    pytest.importorskip("gpytoolbox")
+    import garment_studio.flatten.solver as solver
+    from garment_studio.mesh.io import read_mesh
+    from garment_studio.pattern.psg import extract_psg
+    from garment_studio.segment.remesh import isotropic_remesh
+
+    shirt = SAMPLES / "shirt_mean"
+    g = read_mesh(shirt / "shirt_mean_sim.obj", labels=shirt / "shirt_mean_face_panels.txt", units="cm")
+    remeshed = isotropic_remesh(g)
+    match = extract_psg(remeshed)
+
+    def held(passes):
+        monkeypatch.setattr(solver, "JITTER_PASSES", passes)
+        system = prepare(remeshed, match)
+        step = run(system, Weights(), Toggles())
+        pattern = to_pattern(system, step, Weights(), Toggles())
+        assert sum(metrics.flipped_faces(p.vertices, p.faces) for p in pattern.pieces) == 0
+        fits = system.cache["fits"].values()
+        return sum("skip" not in f for f in fits), len(fits)
+
+    # Measured: 36 of 44 held (28 when the jitter counts as bend).
+    n_held, n_segments = held(solver.JITTER_PASSES)
+    assert n_held >= 0.75 * n_segments
+    assert held(0)[0] < n_held
