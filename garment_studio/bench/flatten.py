@@ -320,6 +320,7 @@ def _true_perimeters(cg, garment) -> dict[str, float]:
 def truing_effect(cg) -> list[dict]:
     """Piece perimeters against the true pattern's, seams trued and not, on the garment and
     on its isotropically remeshed copy (true labels moved by nearest face: a scan)."""
+    from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
     from garment_studio.flatten.solver import Toggles, Weights, prepare, run
     from garment_studio.pattern.labels import canonical_label
@@ -354,6 +355,14 @@ def truing_effect(cg) -> list[dict]:
                 row["moved"] = system.cache["truing"]["vertices_moved"]
                 fits = system.cache["fits"].values()
                 row["held"] = (sum("skip" not in f for f in fits), len(fits))
+                # What holding the template's lines and curves costs each piece: its D
+                # over its D flattened without constraints, and flipped triangles.
+                held = pattern_metrics(pattern, system.garment)["pieces"]
+                free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
+                free = pattern_metrics(free, system.garment)["pieces"]
+                row["flips"] = sum(m["flipped"] for m in held.values())
+                worst = max(held, key=lambda k: held[k]["D"] / max(free[k]["D"], 1e-12))
+                row["worst_D"] = (worst, held[worst]["D"] / max(free[worst]["D"], 1e-12))
         rows.append(row)
     return rows
 
@@ -368,15 +377,16 @@ def _truing_report(corpus) -> list[str]:
         "",
         "Remeshed: an isotropic remesh of the garment with its true labels moved by nearest face, so the",
         "seams cross the triangles as on a scan.  Mean per piece of (perimeter / true perimeter - 1);",
-        "segments held: the template segments the trued solve holds straight or on their spline.",
+        "segments held: the template segments the trued solve holds straight or on their spline; worst",
+        "piece: the largest stretch D over the same piece's D flattened without constraints.",
         "",
-        "| garment | mesh | untrued | trued | vertices moved | segments held |",
-        "|---|---|---|---|---|---|",
+        "| garment | mesh | untrued | trued | vertices moved | segments held | flipped | worst piece |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['name']} | {r['variant']} | {100 * r['raw']:+.2f} % | {100 * r['trued']:+.2f} % | {r['moved']} "
-            f"| {r['held'][0]}/{r['held'][1]} |"
+            f"| {r['held'][0]}/{r['held'][1]} | {r['flips']} | {r['worst_D'][0]} {r['worst_D'][1]:.2f}x |"
         )
     for variant in ("original", "remeshed"):
         sel = [r for r in rows if r["variant"] == variant]
@@ -385,7 +395,8 @@ def _truing_report(corpus) -> list[str]:
             out.append(
                 f"| mean | {variant} | {100 * np.mean([r['raw'] for r in sel]):+.2f} % | "
                 f"{100 * np.mean([r['trued'] for r in sel]):+.2f} % | {sum(r['moved'] for r in sel)} "
-                f"| {held[0]}/{held[1]} ({100 * held[0] / max(held[1], 1):.0f} %) |"
+                f"| {held[0]}/{held[1]} ({100 * held[0] / max(held[1], 1):.0f} %) | {sum(r['flips'] for r in sel)} "
+                f"| {max(r['worst_D'][1] for r in sel):.2f}x |"
             )
     original = {r["name"]: r["raw"] for r in rows if r["variant"] == "original"}
     pairs = [(r, original[r["name"]]) for r in rows if r["variant"] == "remeshed" and r["name"] in original]
@@ -407,6 +418,11 @@ def run(args) -> int:
         print("garment-studio: no corpus garments found", file=sys.stderr)
         return 1
     if getattr(args, "truing", False):
+        from garment_studio.segment.remesh import isotropic_remesher_missing
+
+        if missing := isotropic_remesher_missing():
+            print(f"garment-studio: bench flatten --truing: {missing}", file=sys.stderr)
+            return 1
         chosen = [cg for cg in corpus if cg.split == "test"] or corpus
         chosen = chosen[: args.limit] if args.limit else chosen
         out = ["# Flattening benchmark: seam truing", ""] + _truing_report(chosen)

@@ -215,9 +215,12 @@ def run(args) -> int:
     from garment_studio.cli import UserError
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
     from garment_studio.segment.infer import get_model, segment
+    from garment_studio.segment.remesh import isotropic_remesher_missing
     from garment_studio.segment.shipped import DEFAULT_MODEL, ModelFileError, load_model
     from garment_studio.segment.train import check_split
 
+    if not args.no_remesh and (missing := isotropic_remesher_missing()):
+        raise UserError(f"{missing}, or run with --no-remesh")
     torch.set_num_threads(1)
     root = Path(args.data) if args.data else default_corpus_root()
     items = list(iter_corpus(root))

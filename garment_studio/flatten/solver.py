@@ -178,17 +178,21 @@ SYM_LIMIT = 0.005
 # 85.9 % / 8.64 mm.
 CURVE_LIMIT = 0.005
 # Whether a segment is too bent for a line (STRAIGHT_LIMIT, BENT_MAX) or too far
-# from its spline (CURVE_LIMIT) is judged on its layout with vertex-scale jitter
-# averaged out by this many (1/4, 1/2, 1/4) passes: where a seam crosses the
-# triangles (a scan, a remeshed export, predicted labels) the outline zigzags by
-# about an edge, which is no bend or corner, and holding the line or spline is what
-# straightens it.  Test split with true labels, segments held on the original /
-# isotropically remeshed meshes: no passes 259/330 / 172/327; 4 passes 284/330 /
-# 225/327 (2 passes on the remeshed: 203).  Whole corpus (bench flatten), 0 / 2 / 4 passes: segments held 78.0 / 83.2 /
-# 85.0 %, panels within 1.1x libigl ARAP's truth rms 94.0 / 94.5 / 94.9 %, mean
-# truth rms 8.43 / 8.39 / 8.43 mm, worst garment D over ARAP's 1.77 / 1.93 / 1.95x
-# (dress_1001_001, its armhole curves now held).
+# from its spline (CURVE_LIMIT) is judged with its vertex-scale jitter left out: on
+# the layout smoothed by JITTER_PASSES (1/4, 1/2, 1/4) passes, ends fixed, but never
+# more than half an edge below the raw figure, and raw on segments of fewer than
+# JITTER_MIN_VERTICES vertices (there smoothing takes shape off: a 3-vertex side bent
+# 13 % came out 0.8 %).  Where a seam crosses the triangles (a scan, a remeshed export,
+# predicted labels) the outline zigzags by about an edge, which is no bend or corner.
+# What a line or curve held that way costs is checked by the stretch guard on its raw
+# bend (see _release_costly_bent): unguarded, a remeshed trouser cuff reached 156x its
+# unconstrained D and a waistband's curves 7.6x.  Test split with true labels, segments
+# held, original / isotropically remeshed meshes: 259 / 172 -> 267 / 180 of 330 / 327;
+# whole corpus (bench flatten): held 78.0 -> 80.3 % (curves 332 -> 364 of 473), panels
+# within 1.1x libigl ARAP's truth rms 94.0 -> 94.5 %, mean truth rms 8.43 -> 8.39 mm,
+# worst garment D over ARAP's 1.77x unchanged.
 JITTER_PASSES = 4
+JITTER_MIN_VERTICES = 12
 # E_stretch is scaled so the paper's default weight (5 against rigid 1) acts as 0.5:
 # measured on 8 corpus garments (66 panels) against their true patterns, the
 # unconstrained result lands closer to the truth than libigl ARAP for 100 % of
@@ -750,13 +754,26 @@ def _bend(pts: np.ndarray, normal: np.ndarray) -> float:
     return float(np.max(np.abs((pts - pts[0]) @ normal)))
 
 
-def _without_jitter(pts: np.ndarray) -> np.ndarray:
-    """``pts`` (a segment's layout) with vertex-scale jitter averaged out, ends fixed:
-    JITTER_PASSES rounds of (1/4, 1/2, 1/4) smoothing."""
-    out = np.array(pts, dtype=np.float64)
-    for _ in range(JITTER_PASSES if len(out) > 2 else 0):
-        out[1:-1] = 0.5 * out[1:-1] + 0.25 * (out[:-2] + out[2:])
-    return out
+def _spline_residual(pts: np.ndarray, n_control: int) -> float:
+    """Largest distance (mm) of ``pts`` from their best clamped cubic B-spline of ``n_control`` points."""
+    t, knots, P = bspline.fit_with_correction(pts, n_control - 4)
+    return float(np.max(np.linalg.norm(bspline.basis_matrix(knots, t) @ P - pts, axis=1)))
+
+
+def _without_jitter(pts: np.ndarray, measure) -> tuple[float, float]:
+    """``(judged, raw)``: ``measure(pts)`` (a bend or a spline residual, mm) leaving
+    out the outline's vertex-scale jitter (see JITTER_PASSES), and as it is.  Judged
+    on ``pts`` smoothed with the ends fixed, but at most half an edge below the raw
+    measure, and raw on segments of fewer than JITTER_MIN_VERTICES, where smoothing
+    removes shape."""
+    raw = measure(pts)
+    if len(pts) < JITTER_MIN_VERTICES:
+        return raw, raw
+    smooth = np.array(pts, dtype=np.float64)
+    for _ in range(JITTER_PASSES):
+        smooth[1:-1] = 0.5 * smooth[1:-1] + 0.25 * (smooth[:-2] + smooth[2:])
+    edge = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    return max(measure(smooth), raw - 0.5 * edge), raw
 
 
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
@@ -773,12 +790,13 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
             if s.kind == "curve":
                 t, knots, P = bspline.fit_with_correction(pts, s.n_control - 4)
                 fit = {"t": t, "knots": knots, "P": P}
-                # Whether the spline can follow the outline is judged without the
-                # outline's vertex-scale jitter (see JITTER_PASSES); the fit held is the raw one's.
-                smooth = _without_jitter(pts)
-                ts, ks, Ps = bspline.fit_with_correction(smooth, s.n_control - 4)
-                arc = float(np.sum(np.linalg.norm(np.diff(smooth, axis=0), axis=1)))
-                res = float(np.max(np.linalg.norm(bspline.basis_matrix(ks, ts) @ Ps - smooth, axis=1)))
+                arc = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+                # Whether the spline can follow the outline is judged without its
+                # jitter; the fit held is the one to the raw outline.
+                res, raw = _without_jitter(pts, lambda q, n=s.n_control: _spline_residual(q, n))
+                if raw > CURVE_LIMIT * arc >= res:
+                    # Held for want of jitter only: the stretch guard checks what it costs.
+                    fit["guarded"] = f"is meant to be a smooth curve but strays {raw:.1f} mm from its spline"
                 if res > CURVE_LIMIT * arc:
                     # Its control points cannot follow this outline (a corner inside the
                     # segment, or too few control points): forcing it would fold the piece.
@@ -793,7 +811,7 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                 if line is not None:
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
-                    bend = _bend(_without_jitter(pts), nrm)
+                    bend, raw_bend = _without_jitter(pts, lambda q, nrm=nrm: _bend(q, nrm))
                     if bend > BENT_MAX * length:
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
@@ -802,8 +820,13 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                         )
                         fits[(p.name, s.name)] = fit
                         continue
-                    if bend > BENT_GUARD_FROM * length:
-                        fit["guarded"] = f"by {bend:.1f} mm ({100 * bend / length:.1f} % of its length)"
+                    # The stretch guard checks what holding the line costs, so it takes
+                    # the raw bend: jitter it straightens costs stretch too.
+                    if raw_bend > BENT_GUARD_FROM * length:
+                        fit["guarded"] = (
+                            f"is meant to be straight but the drape bends it by {raw_bend:.1f} mm "
+                            f"({100 * raw_bend / length:.1f} % of its length)"
+                        )
                     if bend > STRAIGHT_LIMIT * length:
                         # The drape curves this line (see STRAIGHT_LIMIT): forcing it
                         # pulls the piece off its true shape.  Leave it free and say so.
@@ -908,9 +931,8 @@ def _release_costly_bent(
             for name, fit in lines.items():
                 # Without "bent", _hold_bent leaves it free on warm re-solves too.
                 out[(q.name, name)] = {k: v for k, v in fit.items() if k not in ("bent", "guarded")} | {
-                    "skip": f"panel {q.name!r}: segment {name!r} is meant to be straight but the drape bends it "
-                    f"{fit['guarded']}; holding it straight raised the stretch D of panel {p.name!r} from "
-                    f"{before:.4f} to {after:.4f}, so it is left free"
+                    "skip": f"panel {q.name!r}: segment {name!r} {fit['guarded']}; holding it raised the stretch D "
+                    f"of panel {p.name!r} from {before:.4f} to {after:.4f}, so it is left free"
                 }
     return (out, restart) if released else None
 
@@ -968,9 +990,9 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             if line is None:
                 continue
             own = _chord_fit(pts, pts[0], pts[-1])
-            if own is not None and _bend(_without_jitter(pts), own[1]) > PIN_LINE_LIMIT * np.linalg.norm(
-                pts[-1] - pts[0]
-            ):
+            if own is not None and _without_jitter(pts, lambda q, nrm=own[1]: _bend(q, nrm))[
+                0
+            ] > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
                 continue
             t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}

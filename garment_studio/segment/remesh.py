@@ -202,15 +202,24 @@ def subdivide(garment: Garment, times: int = 1) -> Garment:
     return _rebuild(garment, U, G)
 
 
+def isotropic_remesher_missing() -> str | None:
+    """Why :func:`isotropic_remesh` cannot run here (gpytoolbox not installed), or None."""
+    import importlib.util
+
+    if importlib.util.find_spec("gpytoolbox") is None:
+        return "isotropic remeshing needs gpytoolbox (the bench extra): pip install gpytoolbox"
+    return None
+
+
 def isotropic_remesh(garment: Garment, edge_length: float | None = None, iterations: int = 10) -> Garment:
     """A copy remeshed isotropically (Botsch and Kobbelt, gpytoolbox's ``remesh_botsch``):
-    about ``edge_length`` long edges (default the garment's median edge), new
+    about ``edge_length`` long edges (in the garment's units; default its median edge), new
     vertices projected onto the surface, the open edges' vertices kept; labels
     from the nearest face of the original.  Needs the ``bench`` extra (gpytoolbox)."""
-    try:
-        import gpytoolbox
-    except ImportError:
-        raise RemeshError("isotropic remeshing needs gpytoolbox: pip install 'garment-studio[bench]'") from None
+    if (missing := isotropic_remesher_missing()) is not None:
+        raise RemeshError(missing)
+    import gpytoolbox
+
     V = np.asarray(garment.vertices, dtype=np.float64)
     F = np.asarray(garment.faces, dtype=np.int32)
     if edge_length is None:

@@ -571,30 +571,65 @@ def test_a_garment_past_the_face_limit_is_refused_with_a_message(monkeypatch):
         prepare(g)
 
 
-def test_lines_and_curves_of_a_remeshed_garment_are_held_despite_the_jitter(monkeypatch):
-    """On a mesh whose seams cross the triangles the outline zigzags by about an edge;
-    that is no bend or corner, so the template's lines and curves are still held."""
+def test_jitter_is_left_out_of_bends_but_shape_is_not():
+    from garment_studio.flatten.solver import _bend, _without_jitter
+
+    def bend(pts):
+        return _without_jitter(pts, lambda q: _bend(q, np.array([0.0, 1.0])))
+
+    x = np.arange(30) * 10.0
+    zigzag = np.column_stack([x, np.where(np.arange(30) % 2, 1.0, -1.0) * np.r_[0, np.ones(28), 0]])
+    judged, raw = bend(zigzag)
+    assert raw == pytest.approx(1.0) and judged < 0.5 * raw
+    # A real bend (an arc with a 20 mm sagitta) stays, and so does any bend of a short segment.
+    arc = np.column_stack([x, 20.0 * (1 - ((x - 145) / 145) ** 2)])
+    judged, raw = bend(arc)
+    assert judged == pytest.approx(raw, rel=0.05)
+    kink = np.array([[0.0, 0.0], [50.0, 12.0], [100.0, 0.0]])
+    assert bend(kink) == (12.0, 12.0)
+    # Smoothing never takes off more than half an edge.
+    spike = np.column_stack([x, np.where(np.arange(30) == 15, 30.0, 0.0)])
+    judged, raw = bend(spike)
+    assert judged >= raw - 5.0
+
+
+@pytest.mark.parametrize("name, remeshed", [("pants_1002_001", True), ("skirt_2003_002", False)])
+def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
+    """A seam crossing the triangles zigzags by about an edge; the lines and curves held
+    for want of that jitter are checked for what they cost, so no piece tears."""
     pytest.importorskip("gpytoolbox")
     import garment_studio.flatten.solver as solver
-    from garment_studio.mesh.io import read_mesh
+    from garment_studio.pattern.labels import canonical_label
     from garment_studio.pattern.psg import extract_psg
     from garment_studio.segment.remesh import isotropic_remesh
 
-    shirt = SAMPLES / "shirt_mean"
-    g = read_mesh(shirt / "shirt_mean_sim.obj", labels=shirt / "shirt_mean_face_panels.txt", units="cm")
-    remeshed = isotropic_remesh(g)
-    match = extract_psg(remeshed)
+    corpus = {cg.name: cg for cg in iter_corpus(default_corpus_root())} if default_corpus_root().is_dir() else {}
+    if name not in corpus:
+        pytest.skip("../shared/data/garmentcode is not present")
+    g = corpus[name].load()
+    g = g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names))
+    g = isotropic_remesh(g) if remeshed else g
+    match = extract_psg(g)
 
-    def held(passes):
-        monkeypatch.setattr(solver, "JITTER_PASSES", passes)
-        system = prepare(remeshed, match)
-        step = run(system, Weights(), Toggles())
-        pattern = to_pattern(system, step, Weights(), Toggles())
-        assert sum(metrics.flipped_faces(p.vertices, p.faces) for p in pattern.pieces) == 0
-        fits = system.cache["fits"].values()
-        return sum("skip" not in f for f in fits), len(fits)
+    def solve_and_measure(passes):
+        solver.JITTER_PASSES = passes
+        system = prepare(g, match)
+        held = to_pattern(system, run(system, Weights(), Toggles()), Weights(), Toggles())
+        free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
+        D_held = metrics.pattern_metrics(held, system.garment)["pieces"]
+        D_free = metrics.pattern_metrics(free, system.garment)["pieces"]
+        worst = max(D_held[k]["D"] / D_free[k]["D"] for k in D_held)
+        flips = sum(m["flipped"] for m in D_held.values())
+        return sum("skip" not in f for f in system.cache["fits"].values()), worst, flips
 
-    # Measured: 36 of 44 held (28 when the jitter counts as bend).
-    n_held, n_segments = held(solver.JITTER_PASSES)
-    assert n_held >= 0.75 * n_segments
-    assert held(0)[0] < n_held
+    passes = solver.JITTER_PASSES
+    try:
+        held, worst, flips = solve_and_measure(passes)
+        held_raw, _, _ = solve_and_measure(0)
+    finally:
+        solver.JITTER_PASSES = passes
+    # Measured: the remeshed trousers hold 32 of 62 (31 with the jitter counted as bend),
+    # their worst piece at 1.95x its unconstrained D, the skirt's waistband at 1.43x.
+    # Unguarded, a trouser cuff reached 156x with a flip, the waistband's curves 7.6x.
+    assert held > held_raw if remeshed else held >= held_raw
+    assert worst < 3.0 and flips == 0

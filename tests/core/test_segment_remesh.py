@@ -59,16 +59,17 @@ def test_isotropic_remesh_moves_seams_off_mesh_edges_and_keeps_the_outline():
         assert after == pytest.approx(before, rel=0.1)
 
 
-def test_isotropic_remesh_without_gpytoolbox_says_what_to_install(monkeypatch):
-    import builtins
+def test_isotropic_remesh_without_gpytoolbox_says_what_to_install(monkeypatch, capsys):
+    import importlib.util
 
-    real_import = builtins.__import__
+    from garment_studio.cli import main
 
-    def no_gpytoolbox(name, *args, **kwargs):
-        if name == "gpytoolbox":
-            raise ImportError("No module named 'gpytoolbox'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_gpytoolbox)
-    with pytest.raises(remesh.RemeshError, match="pip install"):
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "gpytoolbox" else real_find_spec(name, *a)
+    )
+    with pytest.raises(remesh.RemeshError, match="pip install gpytoolbox"):
         remesh.isotropic_remesh(_skirt_with_labels())
+    # The benchmarks that remesh say so before any work, and how to go without.
+    assert main(["bench", "segment", "-o", "unused.md"]) != 0
+    assert "--no-remesh" in capsys.readouterr().err
