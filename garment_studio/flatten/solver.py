@@ -1768,16 +1768,19 @@ def _restart_stage1(system: System, Z: np.ndarray, fac1, weights: Weights, faile
     return out
 
 
-def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
+def _repair_flips(system: System, Z: np.ndarray, toggles: Toggles | None = None) -> np.ndarray:
     """Every panel's inverted or collapsed faces repaired locally, the outline held (see
     :mod:`garment_studio.flatten.untangle`); what could not be repaired goes to the problems.
 
     The last line of defence after stage 2 and after a warm re-solve: the
     least-squares energy has no barrier against inversion, so a constraint or a
-    weight change can still fold a few triangles.
+    weight change can still fold a few triangles.  The outline holds but for
+    the open edges the solve left free (a hem the drape folds, where the flips
+    tend to be), whose vertices other than the corners may move with the repair.
     """
     from garment_studio.flatten.untangle import repair_flips
 
+    fits = system.cache.get("solved_fits", {})
     notes = []
     repaired = 0
     for i, p in enumerate(system.panels):
@@ -1787,6 +1790,11 @@ def _repair_flips(system: System, Z: np.ndarray) -> np.ndarray:
         fixed[p.outer] = True
         for hole in p.holes:
             fixed[hole] = True
+        for s in p.segments:
+            fit = fits.get((p.name, s.name))
+            on = toggles is None or (toggles.curve if s.kind == "curve" else toggles.straight)
+            if s.open_edge and not (on and fit is not None and "skip" not in fit):
+                fixed[s.verts[1:-1]] = False
         block = slice(p.offset, p.offset + p.n)
         uv, report = repair_flips(Z[block], p.faces, p.V3, fixed)
         if np.all(np.isfinite(uv)) and report.bad_after < report.bad_before:
@@ -2112,7 +2120,7 @@ def solve(
             if it < WARM_ITERATIONS - 1:
                 yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         n2 += WARM_ITERATIONS
-    Z = _repair_flips(system, Z)
+    Z = _repair_flips(system, Z, toggles)
     Z, opened = _open_rings(system, Z, skip=set(_pinned_panels(system, pin_ids).tolist()))
     system.cache["outline_problems"] = opened + _outline_problems(system, Z)
     J = _jacobians(system, Z)

@@ -209,3 +209,31 @@ def test_open_ring_leaves_alone_a_piece_round_its_own_centre():
     # Nor is a flat piece, untouched.
     uv0, faces0 = grid(60, 6)
     assert open_ring(uv0 * 100, faces0, boundary_loops(faces0)[0]) is None
+
+
+def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
+    """The remeshed circle tier of skirt_2003_002 folds over at its hem; the flips there
+    touch the hem, which the solve leaves free, so the repair may move it (6 were left)."""
+    import pytest
+
+    pytest.importorskip("gpytoolbox")
+    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.psg import extract_psg
+    from garment_studio.segment.remesh import isotropic_remesh
+
+    found = [cg for cg in iter_corpus(default_corpus_root()) if cg.name == "skirt_2003_002"]
+    if not found:
+        pytest.skip("../shared/data/garmentcode is not present")
+    g = found[0].load()
+    g = isotropic_remesh(g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names)))
+    system = prepare(g, extract_psg(g))
+    for toggles in (Toggles(), Toggles.none()):
+        step = run(system, Weights(), toggles)
+        assert sum(_flipped_count(system, step.uv, i) for i in range(len(system.panels))) == 0
+        assert system.cache["flips_repaired"] > 0 and not system.cache["flip_problems"]
+        # The lines the solve held are still straight (the repair moved no vertex of theirs).
+        from garment_studio.flatten.result import to_pattern
+
+        pieces = metrics.pattern_metrics(to_pattern(system, step, Weights(), toggles), system.garment)["pieces"]
+        assert max(m["straightness_max_mm"] for m in pieces.values()) < 0.5
