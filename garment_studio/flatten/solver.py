@@ -188,7 +188,7 @@ CURVE_LIMIT = 0.005
 # bend (see _release_costly_bent): unguarded, a remeshed trouser cuff reached 156x its
 # unconstrained D and a waistband's curves 7.6x.  Test split with true labels, segments
 # held, original / isotropically remeshed meshes: 259 / 172 -> 267 / 180 of 330 / 327;
-# whole corpus (bench flatten): held 78.0 -> 80.3 % (curves 332 -> 364 of 473), panels
+# whole corpus (bench flatten): held 78.0 -> 80.3 % (curves 332 -> 365 of 473), panels
 # within 1.1x libigl ARAP's truth rms 94.0 -> 94.5 %, mean truth rms 8.43 -> 8.39 mm,
 # worst garment D over ARAP's 1.77x unchanged.
 JITTER_PASSES = 4
@@ -773,7 +773,8 @@ def _without_jitter(pts: np.ndarray, measure) -> tuple[float, float]:
     for _ in range(JITTER_PASSES):
         smooth[1:-1] = 0.5 * smooth[1:-1] + 0.25 * (smooth[:-2] + smooth[2:])
     edge = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-    return max(measure(smooth), raw - 0.5 * edge), raw
+    # Smoothing may raise a spline residual a little: never judge above the raw figure.
+    return min(raw, max(measure(smooth), raw - 0.5 * edge)), raw
 
 
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
@@ -882,8 +883,18 @@ def _held_seam_neighbours(system: System) -> dict[int, set[int]]:
     return out
 
 
+def _kind_on(kind: str, toggles: Toggles | None) -> bool:
+    """Whether ``toggles`` hold segments of ``kind`` (None: all on)."""
+    return toggles is None or (toggles.curve if kind == "curve" else toggles.straight)
+
+
 def _release_costly_bent(
-    system: System, fits: dict, stage1: np.ndarray, Z: np.ndarray, sewn: dict[int, set[int]]
+    system: System,
+    fits: dict,
+    stage1: np.ndarray,
+    Z: np.ndarray,
+    sewn: dict[int, set[int]],
+    toggles: Toggles | None = None,
 ) -> tuple[dict, set[int]] | None:
     """``fits`` with held ``guarded`` lines left free where a panel's stretch D in layout
     ``Z`` rose past BENT_STRETCH_LIMIT times its D in the stage-1 layout ``stage1`` (None
@@ -903,7 +914,12 @@ def _release_costly_bent(
     from garment_studio.flatten.metrics import stretch_D
 
     def held_lines(p):
-        return {s.name: f for s in p.segments if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f}
+        # Only what this solve holds: a curve is not held with the curve toggle off.
+        return {
+            s.name: f
+            for s in p.segments
+            if (f := fits[(p.name, s.name)]).get("guarded") and "skip" not in f and _kind_on(s.kind, toggles)
+        }
 
     held_of = [held_lines(p) for p in system.panels]
     bent_of = [{k: f for k, f in held.items() if "bent" in f} for held in held_of]
@@ -1790,17 +1806,23 @@ def _repair_flips(system: System, Z: np.ndarray, toggles: Toggles | None = None)
         fixed[p.outer] = True
         for hole in p.holes:
             fixed[hole] = True
+        block = slice(p.offset, p.offset + p.n)
+        # The whole outline held first; only if flips remain, the free open edges too.
+        free_hems = fixed.copy()
         for s in p.segments:
             fit = fits.get((p.name, s.name))
-            on = toggles is None or (toggles.curve if s.kind == "curve" else toggles.straight)
-            if s.open_edge and not (on and fit is not None and "skip" not in fit):
-                fixed[s.verts[1:-1]] = False
-        block = slice(p.offset, p.offset + p.n)
-        uv, report = repair_flips(Z[block], p.faces, p.V3, fixed)
-        if np.all(np.isfinite(uv)) and report.bad_after < report.bad_before:
-            Z = Z.copy()
-            Z[block] = uv
-            repaired += report.bad_before - report.bad_after
+            if s.open_edge and not (_kind_on(s.kind, toggles) and fit is not None and "skip" not in fit):
+                free_hems[s.verts[1:-1]] = False
+        for keep in (fixed, free_hems):
+            if not _flipped_count(system, Z, i):
+                break
+            uv, report = repair_flips(Z[block], p.faces, p.V3, keep)
+            if np.all(np.isfinite(uv)) and report.bad_after < report.bad_before:
+                Z = Z.copy()
+                Z[block] = uv
+                repaired += report.bad_before - report.bad_after
+            if np.array_equal(fixed, free_hems):
+                break  # no free open edge to let go
         left = _flipped_count(system, Z, i)
         if left:
             notes.append(f"panel {p.name!r}: {left} inverted triangle(s) could not be repaired")
@@ -2065,7 +2087,8 @@ def solve(
     # BENT_STRETCH_LIMIT), kept for warm re-solves (turning Toggles.bent on is one).
     if start is None:
         system.cache["stage1_layout"] = Z.copy()
-    stage1 = system.cache.get("stage1_layout") if toggles.straight and any_constraint and not len(pin_ids) else None
+    guarded = toggles.straight or toggles.curve  # lines and curves held for want of jitter are guarded too
+    stage1 = system.cache.get("stage1_layout") if guarded and any_constraint and not len(pin_ids) else None
 
     def refactor(new_fits):
         nonlocal fits, fac2
@@ -2105,7 +2128,9 @@ def solve(
             yield SolveStep(2, it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
     # At most three rounds: the lines bent past STRAIGHT_LIMIT go first (see _release_costly_bent).
     for _ in range(3 if stage1 is not None else 0):
-        released = _release_costly_bent(system, fits, stage1, Z, _held_seam_neighbours(system) if seam_rows else {})
+        released = _release_costly_bent(
+            system, fits, stage1, Z, _held_seam_neighbours(system) if seam_rows else {}, toggles
+        )
         if released is None:
             break
         yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)

@@ -611,10 +611,11 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
     g = isotropic_remesh(g) if remeshed else g
     match = extract_psg(g)
 
-    def solve_and_measure(passes):
+    def solve_and_measure(passes, toggles=None):
+        toggles = toggles or Toggles()
         solver.JITTER_PASSES = passes
         system = prepare(g, match)
-        held = to_pattern(system, run(system, Weights(), Toggles()), Weights(), Toggles())
+        held = to_pattern(system, run(system, Weights(), toggles), Weights(), toggles)
         free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
         D_held = metrics.pattern_metrics(held, system.garment)["pieces"]
         D_free = metrics.pattern_metrics(free, system.garment)["pieces"]
@@ -625,6 +626,14 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
     passes = solver.JITTER_PASSES
     try:
         held, worst, flips = solve_and_measure(passes)
+        # With the straight lines off, the curves held for want of jitter are still guarded.
+        _, worst_curves_only, _ = solve_and_measure(passes, Toggles(straight=False))
+        # With the curves off, no curve is released for what holding it would cost.
+        system = prepare(g, match)
+        run(system, Weights(), Toggles(curve=False))
+        kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
+        fits = system.cache["fits"]
+        assert not [k for k, f in fits.items() if kinds[k] == "curve" and "raised the stretch" in f.get("skip", "")]
         held_raw, _, _ = solve_and_measure(0)
     finally:
         solver.JITTER_PASSES = passes
@@ -633,3 +642,4 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
     # Unguarded, a trouser cuff reached 156x with a flip, the waistband's curves 7.6x.
     assert held > held_raw if remeshed else held >= held_raw
     assert worst < 3.0 and flips == 0
+    assert worst_curves_only < 3.0

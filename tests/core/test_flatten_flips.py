@@ -13,6 +13,7 @@ from garment_studio.flatten.solver import (
     Weights,
     _factor,
     _flipped_count,
+    _repair_flips,
     _restart_stage1,
     initial_layout,
     prepare,
@@ -227,6 +228,46 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
         pytest.skip("../shared/data/garmentcode is not present")
     g = found[0].load()
     g = isotropic_remesh(g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names)))
+    system = prepare(g, extract_psg(g))
+    # What the repair may move: first nothing of the outline, then its free hems only.
+    import garment_studio.flatten.untangle as untangle
+
+    calls = []
+
+    def recording(uv, faces, V3, fixed, **kw):
+        calls.append(fixed.copy())
+        return real_repair(uv, faces, V3, fixed, **kw)
+
+    real_repair = untangle.repair_flips
+    untangle.repair_flips = recording
+    try:
+        run(system, Weights(), Toggles())
+    finally:
+        untangle.repair_flips = real_repair
+    tier = next(p for p in system.panels if p.name == "skirt_front_0")
+    assert len(calls) == 2 and calls[0][tier.outer].all()
+    fits = system.cache["solved_fits"]
+    for s in tier.segments:
+        must_stay = [s.verts[0], s.verts[-1]] if s.open_edge and "skip" in fits[(tier.name, s.name)] else s.verts
+        assert calls[1][must_stay].all(), s.name
+    assert not calls[1][tier.outer].all()
+    # A held open edge stays: with the tier's hem marked held, the repair moves no outline vertex.
+    untangle.repair_flips = lambda uv, *a, **kw: (uv, untangle.RepairReport(1, 1, 0, 0, 0.0))
+    try:
+        step = run(system, Weights(), Toggles())  # not repaired: it keeps its flips
+    finally:
+        untangle.repair_flips = real_repair
+    hem = next(s for s in tier.segments if s.open_edge and len(s.verts) > 2)
+    fits = dict(system.cache["solved_fits"])
+    fits[(tier.name, hem.name)] = {k: v for k, v in fits[(tier.name, hem.name)].items() if k != "skip"}
+    system.cache["solved_fits"] = fits
+    calls.clear()
+    untangle.repair_flips = recording
+    try:
+        _repair_flips(system, np.concatenate([step.uv, step.control]), Toggles())
+    finally:
+        untangle.repair_flips = real_repair
+    assert calls and all(c[tier.outer].all() for c in calls)
     system = prepare(g, extract_psg(g))
     for toggles in (Toggles(), Toggles.none()):
         step = run(system, Weights(), toggles)

@@ -73,3 +73,5 @@ def test_isotropic_remesh_without_gpytoolbox_says_what_to_install(monkeypatch, c
     # The benchmarks that remesh say so before any work, and how to go without.
     assert main(["bench", "segment", "-o", "unused.md"]) != 0
     assert "--no-remesh" in capsys.readouterr().err
+    assert main(["bench", "flatten", "--truing", "-o", "unused.md"]) != 0
+    assert "pip install gpytoolbox" in capsys.readouterr().err
