@@ -1784,7 +1784,9 @@ def _restart_stage1(system: System, Z: np.ndarray, fac1, weights: Weights, faile
     return out
 
 
-def _repair_flips(system: System, Z: np.ndarray, toggles: Toggles | None = None) -> np.ndarray:
+def _repair_flips(
+    system: System, Z: np.ndarray, toggles: Toggles | None = None, pin_ids: np.ndarray | None = None
+) -> np.ndarray:
     """Every panel's inverted or collapsed faces repaired locally, the outline held (see
     :mod:`garment_studio.flatten.untangle`); what could not be repaired goes to the problems.
 
@@ -1793,6 +1795,7 @@ def _repair_flips(system: System, Z: np.ndarray, toggles: Toggles | None = None)
     weight change can still fold a few triangles.  The outline holds but for
     the open edges the solve left free (a hem the drape folds, where the flips
     tend to be), whose vertices other than the corners may move with the repair.
+    Pinned vertices (``pin_ids``, unknown indices) never move.
     """
     from garment_studio.flatten.untangle import repair_flips
 
@@ -1813,6 +1816,10 @@ def _repair_flips(system: System, Z: np.ndarray, toggles: Toggles | None = None)
             fit = fits.get((p.name, s.name))
             if s.open_edge and not (_kind_on(s.kind, toggles) and fit is not None and "skip" not in fit):
                 free_hems[s.verts[1:-1]] = False
+        if pin_ids is not None:
+            pins = np.asarray(pin_ids, dtype=np.int64) - p.offset
+            pins = pins[(pins >= 0) & (pins < p.n)]
+            fixed[pins] = free_hems[pins] = True
         for keep in (fixed, free_hems):
             if not _flipped_count(system, Z, i):
                 break
@@ -2145,7 +2152,7 @@ def solve(
             if it < WARM_ITERATIONS - 1:
                 yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         n2 += WARM_ITERATIONS
-    Z = _repair_flips(system, Z, toggles)
+    Z = _repair_flips(system, Z, toggles, pin_ids)
     Z, opened = _open_rings(system, Z, skip=set(_pinned_panels(system, pin_ids).tolist()))
     system.cache["outline_problems"] = opened + _outline_problems(system, Z)
     J = _jacobians(system, Z)

@@ -258,16 +258,24 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
     finally:
         untangle.repair_flips = real_repair
     hem = next(s for s in tier.segments if s.open_edge and len(s.verts) > 2)
-    fits = dict(system.cache["solved_fits"])
+    solved = system.cache["solved_fits"]
+    fits = dict(solved)
     fits[(tier.name, hem.name)] = {k: v for k, v in fits[(tier.name, hem.name)].items() if k != "skip"}
-    system.cache["solved_fits"] = fits
-    calls.clear()
+    Z = np.concatenate([step.uv, step.control])
     untangle.repair_flips = recording
     try:
-        _repair_flips(system, np.concatenate([step.uv, step.control]), Toggles())
+        calls.clear()
+        system.cache["solved_fits"] = fits
+        _repair_flips(system, Z, Toggles())
+        assert calls and all(c[tier.outer].all() for c in calls)
+        # A pinned vertex (a corner the user dragged) never moves, on a free hem either.
+        calls.clear()
+        system.cache["solved_fits"] = solved
+        pinned = int(hem.verts[len(hem.verts) // 2])
+        _repair_flips(system, Z, Toggles(), pin_ids=np.array([tier.offset + pinned]))
+        assert len(calls) == 2 and all(c[pinned] for c in calls)
     finally:
         untangle.repair_flips = real_repair
-    assert calls and all(c[tier.outer].all() for c in calls)
     system = prepare(g, extract_psg(g))
     for toggles in (Toggles(), Toggles.none()):
         step = run(system, Weights(), toggles)
