@@ -30,8 +30,24 @@ def seamed_sheet(n: int = 30, seed: int = 1) -> Garment:
     The grid's inner vertices are jittered, except those of the seam, which stay
     on its line: like two panels meshed apart and welded, the seam is a chain of
     mesh edges running straight on, which the triangulation elsewhere seldom has.
+    Every other cell of the right panel is split along the other diagonal, so the
+    seam's vertices do not all have the six edges of a regular lattice (two panels
+    meshed apart seldom do).
     """
     uv, faces = grid(n, n)
+    # grid() splits cell (a, b, c, d) into (a, b, c) and (a, c, d); these cells
+    # into (a, b, d) and (b, c, d) instead.
+    cells = faces[: len(faces) // 2]
+    corner = np.rint(uv[cells[:, 0]] * n).astype(np.int64)
+    right = (uv[cells].mean(axis=1)[:, 0] > 0.5) & (corner.sum(axis=1) % 2 == 0)
+    a, b, c = cells[:, 0], cells[:, 1], cells[:, 2]
+    d = faces[len(faces) // 2 :][:, 2]
+    faces = np.concatenate(
+        [
+            np.where(right[:, None], np.stack([a, b, d], 1), cells),
+            np.where(right[:, None], np.stack([b, c, d], 1), np.stack([a, c, d], 1)),
+        ]
+    )
     rng = np.random.default_rng(seed)
     jitter = rng.uniform(-0.3, 0.3, uv.shape) / n
     jitter[~np.all((uv > 0) & (uv < 1), axis=1)] = 0.0

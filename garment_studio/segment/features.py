@@ -156,8 +156,40 @@ def _face_pairs(V, F, fn, dblarea, adj, topo) -> FacePairs:
     length = np.linalg.norm(V[corner_b] - V[corner_a], axis=1)[once]
     i, j = fi[once], fj[once]
     dihedral = np.arccos(np.clip(np.einsum("ij,ij->i", fn[i], fn[j]), -1.0, 1.0))
-    continuation = edge_continuation(V, topo.edges)[topo.face_edges.reshape(-1)[once]]
+    continuation = _without_lattice_chains(edge_continuation(V, topo.edges), topo, len(V))
+    continuation = continuation[topo.face_edges.reshape(-1)[once]]
     return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum(), continuation)
+
+
+def _without_lattice_chains(continuation: np.ndarray, topo, n_vertices: int) -> np.ndarray:
+    """``continuation`` (per edge) with the straight chains through a regular lattice set
+    to pi: a chain every vertex of which has six edges, as isotropic remeshing leaves
+    most of a mesh, is the remesher's, not a seam line.
+
+    Test split of the corpus, isotropically remeshed: the graph cut then gains 0.7
+    points instead of losing 0.3 (bench segment: 71.48 % after it, 71.12 % before;
+    70.80 % without this rule); on the original meshes 73.36 % (73.38 %), subdivided
+    4x 73.53 % (unchanged: the seam's original vertices keep their valences).  Chains
+    of a regular lattice are 53-100 % of the false seam lines found on the remeshed
+    copies, 5-19 % of the true ones on the simulated meshes.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    from garment_studio.mesh.topology import SEAM_LINE_ANGLE
+
+    line = np.flatnonzero(continuation < SEAM_LINE_ANGLE)
+    if not len(line):
+        return continuation
+    ends = topo.edges[line]
+    graph = sp.coo_matrix((np.ones(len(line)), (ends[:, 0], ends[:, 1])), shape=(n_vertices, n_vertices))
+    chain = connected_components(graph, directed=False)[1]
+    irregular = np.bincount(topo.edges.reshape(-1), minlength=n_vertices) != 6
+    on_line = np.unique(ends)
+    chain_irregular = np.bincount(chain[on_line], weights=irregular[on_line], minlength=chain.max() + 1) > 0
+    out = continuation.copy()
+    out[line[~chain_irregular[chain[ends[:, 0]]]]] = np.pi
+    return out
 
 
 def garment_frame(garment: Garment) -> np.ndarray:

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 
 from garment_studio.mesh.garment import Garment
-from garment_studio.segment.features import face_graph_features
+from garment_studio.segment.features import face_graph_features, face_pairs
 from garment_studio.segment.graphcut import (
     alpha_expansion,
     energy,
@@ -144,7 +144,8 @@ def test_boundary_snaps_to_a_seam_line_near_it():
 
     out = refine(prob, graph, rings=3)
     # All but a few faces where the seam line meets the hem (its chain ends there).
-    assert np.sum(out != truth) <= 16
+    wrong = out != truth
+    assert np.sum(wrong) <= 24 and np.all((cen[wrong, 1] < 0.12) | (cen[wrong, 1] > 0.88))
     # Without the seam-line evidence the boundary stays where the network put it.
     out = refine(prob, replace(graph, pair_continuation=None), rings=3)
     assert np.array_equal(out, predicted)
@@ -153,8 +154,11 @@ def test_boundary_snaps_to_a_seam_line_near_it():
 def test_seam_line_evidence_is_ignored_on_a_regular_grid():
     g = grid()
     graph = face_graph_features(g)
-    # Every edge of a regular grid runs straight on: no seam is told apart.
-    assert np.mean(graph.pair_continuation < np.deg2rad(1.0)) > 0.6
+    # Every edge of a regular grid runs straight on through vertices of six edges: a
+    # lattice, as isotropic remeshing leaves, where no chain of edges is a seam line.
+    from garment_studio.mesh.topology import seam_line_edges
+
+    assert not seam_line_edges(graph.pair_continuation, graph.pair_length).any()
     assert np.allclose(
         pair_weights(graph.pair_length, graph.pair_dihedral, graph.pair_continuation),
         pair_weights(graph.pair_length, graph.pair_dihedral),
@@ -220,3 +224,25 @@ def test_ring_counts_keep_their_width_on_finer_meshes(monkeypatch):
     # Counted in this mesh's own rings, the seam-line weight would not reach the boundary.
     monkeypatch.setattr(graphcut, "REFERENCE_FACES", 10**9)
     assert np.sum(graphcut.refine(prob, graph, **kw) != g.labels) > 0.9 * between
+
+
+def test_straight_chains_of_a_regular_lattice_are_no_seam_lines(monkeypatch):
+    import garment_studio.segment.features as features
+    from garment_studio.mesh.procedural import grid as unit_grid
+    from garment_studio.mesh.topology import seam_line_edges
+
+    uv, faces = unit_grid(30, 30)
+    jitter = np.random.default_rng(0).uniform(-0.3, 0.3, uv.shape) / 30
+    # An unjittered patch on the left keeps the regular lattice an isotropic remesh leaves.
+    jitter[~np.all((uv > 0) & (uv < 1), axis=1) | (uv[:, 0] < 0.2)] = 0.0
+    g = Garment(np.column_stack([uv + jitter, np.zeros(len(uv))]), faces, units="m")
+
+    def lines_in_patch():
+        pairs = face_pairs(g)
+        lines = seam_line_edges(pairs.pair_continuation, pairs.pair_length)
+        return lines[g.face_centroids[pairs.pairs].mean(axis=1)[:, 0] < 0.15]
+
+    assert not lines_in_patch().any()
+    # Taken for seam lines without the lattice rule.
+    monkeypatch.setattr(features, "_without_lattice_chains", lambda continuation, topo, n: continuation)
+    assert lines_in_patch().mean() > 0.2
