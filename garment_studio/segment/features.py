@@ -166,12 +166,13 @@ def _without_lattice_chains(continuation: np.ndarray, topo, n_vertices: int) -> 
     to pi: a chain every vertex of which has six edges, as isotropic remeshing leaves
     most of a mesh, is the remesher's, not a seam line.
 
-    Test split of the corpus, isotropically remeshed: the graph cut then gains 0.7
+    Test split of the corpus, isotropically remeshed: the graph cut then gains 0.4
     points instead of losing 0.3 (bench segment: 71.48 % after it, 71.12 % before;
-    70.80 % without this rule); on the original meshes 73.36 % (73.38 %), subdivided
-    4x 73.53 % (unchanged: the seam's original vertices keep their valences).  Chains
-    of a regular lattice are 53-100 % of the false seam lines found on the remeshed
-    copies, 5-19 % of the true ones on the simulated meshes.
+    70.80 % without this rule); on the original meshes 73.36 % (73.38 %) although
+    the rule drops up to 29 % of their true seam-line length (shirt_mean), subdivided
+    4x 73.53 % (unchanged: the seam's original vertices keep their valences).  The
+    chains are grouped where they meet, so a lattice chain crossing an irregular one
+    stays (grouping only chains that run straight on through each other: 71.45 %).
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components

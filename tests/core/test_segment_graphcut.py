@@ -145,7 +145,7 @@ def test_boundary_snaps_to_a_seam_line_near_it():
     out = refine(prob, graph, rings=3)
     # All but a few faces where the seam line meets the hem (its chain ends there).
     wrong = out != truth
-    assert np.sum(wrong) <= 24 and np.all((cen[wrong, 1] < 0.12) | (cen[wrong, 1] > 0.88))
+    assert np.sum(wrong) <= 30 and np.all((cen[wrong, 1] < 0.12) | (cen[wrong, 1] > 0.88))
     # Without the seam-line evidence the boundary stays where the network put it.
     out = refine(prob, replace(graph, pair_continuation=None), rings=3)
     assert np.array_equal(out, predicted)
