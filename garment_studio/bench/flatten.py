@@ -357,12 +357,13 @@ def truing_effect(cg) -> list[dict]:
                 row["held"] = (sum("skip" not in f for f in fits), len(fits))
                 # What holding the template's lines and curves costs each piece: its D
                 # over its D flattened without constraints, and flipped triangles.
-                held = pattern_metrics(pattern, system.garment)["pieces"]
+                on_pieces = pattern_metrics(pattern, system.garment)["pieces"]
                 free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
-                free = pattern_metrics(free, system.garment)["pieces"]
-                row["flips"] = sum(m["flipped"] for m in held.values())
-                worst = max(held, key=lambda k: held[k]["D"] / max(free[k]["D"], 1e-12))
-                row["worst_D"] = (worst, held[worst]["D"] / max(free[worst]["D"], 1e-12))
+                free_pieces = pattern_metrics(free, system.garment)["pieces"]
+                row["flips"] = sum(m["flipped"] for m in on_pieces.values())
+                ratio = {k: m["D"] / max(free_pieces[k]["D"], 1e-12) for k, m in on_pieces.items()}
+                worst = max(ratio, key=ratio.get)
+                row["worst_D"] = (worst, ratio[worst])
         rows.append(row)
     return rows
 

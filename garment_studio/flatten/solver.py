@@ -1006,10 +1006,10 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
             if line is None:
                 continue
             own = _chord_fit(pts, pts[0], pts[-1])
-            if own is not None and _without_jitter(pts, lambda q, nrm=own[1]: _bend(q, nrm))[
-                0
-            ] > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
-                continue
+            if own is not None:
+                bend, _ = _without_jitter(pts, lambda q, nrm=own[1]: _bend(q, nrm))
+                if bend > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
+                    continue
             t, normal = line
             out[(p.name, s.name)] = {"t": t, "normal": normal, "pinned": True}
             held.append((p.name, s.name, normal.tobytes(), t.tobytes()))
@@ -1820,7 +1820,7 @@ def _repair_flips(
             pins = np.asarray(pin_ids, dtype=np.int64) - p.offset
             pins = pins[(pins >= 0) & (pins < p.n)]
             fixed[pins] = free_hems[pins] = True
-        for keep in (fixed, free_hems):
+        for keep in (fixed,) if np.array_equal(fixed, free_hems) else (fixed, free_hems):
             if not _flipped_count(system, Z, i):
                 break
             uv, report = repair_flips(Z[block], p.faces, p.V3, keep)
@@ -1828,8 +1828,6 @@ def _repair_flips(
                 Z = Z.copy()
                 Z[block] = uv
                 repaired += report.bad_before - report.bad_after
-            if np.array_equal(fixed, free_hems):
-                break  # no free open edge to let go
         left = _flipped_count(system, Z, i)
         if left:
             notes.append(f"panel {p.name!r}: {left} inverted triangle(s) could not be repaired")
