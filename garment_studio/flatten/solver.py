@@ -760,21 +760,20 @@ def _spline_residual(pts: np.ndarray, n_control: int) -> float:
     return float(np.max(np.linalg.norm(bspline.basis_matrix(knots, t) @ P - pts, axis=1)))
 
 
-def _without_jitter(pts: np.ndarray, measure) -> tuple[float, float]:
-    """``(judged, raw)``: ``measure(pts)`` (a bend or a spline residual, mm) leaving
-    out the outline's vertex-scale jitter (see JITTER_PASSES), and as it is.  Judged
-    on ``pts`` smoothed with the ends fixed, but at most half an edge below the raw
-    measure, and raw on segments of fewer than JITTER_MIN_VERTICES, where smoothing
-    removes shape."""
-    raw = measure(pts)
+def _without_jitter(pts: np.ndarray, measure, raw: float) -> float:
+    """``measure(pts)`` (a bend or a spline residual, mm; ``raw`` is its value on
+    ``pts``) leaving out the outline's vertex-scale jitter (see JITTER_PASSES):
+    measured on ``pts`` smoothed with the ends fixed, but at most half an edge below
+    ``raw``, and ``raw`` itself on segments of fewer than JITTER_MIN_VERTICES, where
+    smoothing removes shape."""
     if len(pts) < JITTER_MIN_VERTICES:
-        return raw, raw
+        return raw
     smooth = np.array(pts, dtype=np.float64)
     for _ in range(JITTER_PASSES):
         smooth[1:-1] = 0.5 * smooth[1:-1] + 0.25 * (smooth[:-2] + smooth[2:])
     edge = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
     # Smoothing may raise a spline residual a little: never judge above the raw figure.
-    return min(raw, max(measure(smooth), raw - 0.5 * edge)), raw
+    return min(raw, max(measure(smooth), raw - 0.5 * edge))
 
 
 def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dict:
@@ -794,7 +793,8 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                 arc = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
                 # Whether the spline can follow the outline is judged without its
                 # jitter; the fit held is the one to the raw outline.
-                res, raw = _without_jitter(pts, lambda q, n=s.n_control: _spline_residual(q, n))
+                raw = float(np.max(np.linalg.norm(bspline.basis_matrix(knots, t) @ P - pts, axis=1)))
+                res = _without_jitter(pts, lambda q, n=s.n_control: _spline_residual(q, n), raw)
                 if raw > CURVE_LIMIT * arc >= res:
                     # Held for want of jitter only: the stretch guard checks what it costs.
                     fit["guarded"] = f"is meant to be a smooth curve but strays {raw:.1f} mm from its spline"
@@ -812,7 +812,8 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                 if line is not None:
                     nrm = fit["normal"] = line[1]
                     length = float(np.linalg.norm(pts[-1] - pts[0]))
-                    bend, raw_bend = _without_jitter(pts, lambda q, nrm=nrm: _bend(q, nrm))
+                    raw_bend = _bend(pts, nrm)
+                    bend = _without_jitter(pts, lambda q, nrm=nrm: _bend(q, nrm), raw_bend)
                     if bend > BENT_MAX * length:
                         fit["skip"] = (
                             f"panel {p.name!r}: segment {s.name!r} is meant to be straight but bends by "
@@ -1007,7 +1008,7 @@ def _hold_pinned_lines(system: System, fits: dict, Z: np.ndarray, pin_ids: np.nd
                 continue
             own = _chord_fit(pts, pts[0], pts[-1])
             if own is not None:
-                bend, _ = _without_jitter(pts, lambda q, nrm=own[1]: _bend(q, nrm))
+                bend = _without_jitter(pts, lambda q, nrm=own[1]: _bend(q, nrm), _bend(pts, own[1]))
                 if bend > PIN_LINE_LIMIT * np.linalg.norm(pts[-1] - pts[0]):
                     continue
             t, normal = line

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from garment_studio.mesh.garment import Garment
-from garment_studio.mesh.topology import edge_continuation, edge_topology, face_adjacency
+from garment_studio.mesh.topology import SEAM_LINE_ANGLE, edge_continuation, edge_topology, face_adjacency
 
 FEATURE_VERSION = 2
 # Geodesic radii of the two neighbourhood scales, relative to sqrt(total area).
@@ -176,8 +176,6 @@ def _without_lattice_chains(continuation: np.ndarray, topo, n_vertices: int) -> 
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
-
-    from garment_studio.mesh.topology import SEAM_LINE_ANGLE
 
     line = np.flatnonzero(continuation < SEAM_LINE_ANGLE)
     if not len(line):

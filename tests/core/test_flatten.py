@@ -575,7 +575,9 @@ def test_jitter_is_left_out_of_bends_but_shape_is_not():
     from garment_studio.flatten.solver import _bend, _without_jitter
 
     def bend(pts):
-        return _without_jitter(pts, lambda q: _bend(q, np.array([0.0, 1.0])))
+        """(judged, raw) bend across the x axis."""
+        raw = _bend(pts, np.array([0.0, 1.0]))
+        return _without_jitter(pts, lambda q: _bend(q, np.array([0.0, 1.0])), raw), raw
 
     x = np.arange(30) * 10.0
     zigzag = np.column_stack([x, np.where(np.arange(30) % 2, 1.0, -1.0) * np.r_[0, np.ones(28), 0]])
@@ -594,12 +596,12 @@ def test_jitter_is_left_out_of_bends_but_shape_is_not():
 
 
 @pytest.mark.parametrize("name, remeshed", [("pants_1002_001", True), ("skirt_2003_002", False)])
-def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
+def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed, monkeypatch):
     """A seam crossing the triangles zigzags by about an edge; the lines and curves held
     for want of that jitter are checked for what they cost, so no piece tears."""
     pytest.importorskip("gpytoolbox")
     import garment_studio.flatten.solver as solver
-    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.labels import canonical_names
     from garment_studio.pattern.psg import extract_psg
     from garment_studio.segment.remesh import isotropic_remesh
 
@@ -607,13 +609,13 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
     if name not in corpus:
         pytest.skip("../shared/data/garmentcode is not present")
     g = corpus[name].load()
-    g = g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names))
+    g = g.with_labels(g.labels, canonical_names(g.label_names, warn=False))
     g = isotropic_remesh(g) if remeshed else g
     match = extract_psg(g)
 
     def solve_and_measure(passes, toggles=None):
         toggles = toggles or Toggles()
-        solver.JITTER_PASSES = passes
+        monkeypatch.setattr(solver, "JITTER_PASSES", passes)
         system = prepare(g, match)
         held = to_pattern(system, run(system, Weights(), toggles), Weights(), toggles)
         free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
@@ -624,19 +626,16 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed):
         return sum("skip" not in f for f in system.cache["fits"].values()), worst, flips
 
     passes = solver.JITTER_PASSES
-    try:
-        held, worst, flips = solve_and_measure(passes)
-        # With the straight lines off, the curves held for want of jitter are still guarded.
-        _, worst_curves_only, _ = solve_and_measure(passes, Toggles(straight=False))
-        # With the curves off, no curve is released for what holding it would cost.
-        system = prepare(g, match)
-        run(system, Weights(), Toggles(curve=False))
-        kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
-        fits = system.cache["fits"]
-        assert not [k for k, f in fits.items() if kinds[k] == "curve" and "raised the stretch" in f.get("skip", "")]
-        held_raw, _, _ = solve_and_measure(0)
-    finally:
-        solver.JITTER_PASSES = passes
+    held, worst, flips = solve_and_measure(passes)
+    # With the straight lines off, the curves held for want of jitter are still guarded.
+    _, worst_curves_only, _ = solve_and_measure(passes, Toggles(straight=False))
+    # With the curves off, no curve is released for what holding it would cost.
+    system = prepare(g, match)
+    run(system, Weights(), Toggles(curve=False))
+    kinds = {(p.name, s.name): s.kind for p in system.panels for s in p.segments}
+    fits = system.cache["fits"]
+    assert not [k for k, f in fits.items() if kinds[k] == "curve" and "raised the stretch" in f.get("skip", "")]
+    held_raw, _, _ = solve_and_measure(0)
     # Measured: the remeshed trousers hold 32 of 62 (31 with the jitter counted as bend),
     # their worst piece at 1.95x its unconstrained D, the skirt's waistband at 1.43x.
     # Unguarded, a trouser cuff reached 156x with a flip, the waistband's curves 7.6x.

@@ -212,14 +212,16 @@ def test_open_ring_leaves_alone_a_piece_round_its_own_centre():
     assert open_ring(uv0 * 100, faces0, boundary_loops(faces0)[0]) is None
 
 
-def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
+def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem(monkeypatch):
     """The remeshed circle tier of skirt_2003_002 folds over at its hem; the flips there
     touch the hem, which the solve leaves free, so the repair may move it (6 were left)."""
     import pytest
 
     pytest.importorskip("gpytoolbox")
+    import garment_studio.flatten.untangle as untangle
+    from garment_studio.flatten.result import to_pattern
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
-    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.labels import canonical_names
     from garment_studio.pattern.psg import extract_psg
     from garment_studio.segment.remesh import isotropic_remesh
 
@@ -227,23 +229,19 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
     if not found:
         pytest.skip("../shared/data/garmentcode is not present")
     g = found[0].load()
-    g = isotropic_remesh(g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names)))
-    system = prepare(g, extract_psg(g))
+    g = isotropic_remesh(g.with_labels(g.labels, canonical_names(g.label_names, warn=False)))
+    match = extract_psg(g)
+    system = prepare(g, match)
     # What the repair may move: first nothing of the outline, then its free hems only.
-    import garment_studio.flatten.untangle as untangle
-
+    real_repair = untangle.repair_flips
     calls = []
 
     def recording(uv, faces, V3, fixed, **kw):
         calls.append(fixed.copy())
         return real_repair(uv, faces, V3, fixed, **kw)
 
-    real_repair = untangle.repair_flips
-    untangle.repair_flips = recording
-    try:
-        run(system, Weights(), Toggles())
-    finally:
-        untangle.repair_flips = real_repair
+    monkeypatch.setattr(untangle, "repair_flips", recording)
+    run(system, Weights(), Toggles())
     tier = next(p for p in system.panels if p.name == "skirt_front_0")
     assert len(calls) == 2 and calls[0][tier.outer].all()
     fits = system.cache["solved_fits"]
@@ -252,37 +250,30 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem():
         assert calls[1][must_stay].all(), s.name
     assert not calls[1][tier.outer].all()
     # A held open edge stays: with the tier's hem marked held, the repair moves no outline vertex.
-    untangle.repair_flips = lambda uv, *a, **kw: (uv, untangle.RepairReport(1, 1, 0, 0, 0.0))
-    try:
-        step = run(system, Weights(), Toggles())  # not repaired: it keeps its flips
-    finally:
-        untangle.repair_flips = real_repair
+    monkeypatch.setattr(untangle, "repair_flips", lambda uv, *a, **kw: (uv, untangle.RepairReport(1, 1, 0, 0, 0.0)))
+    step = run(system, Weights(), Toggles())  # not repaired: it keeps its flips
     hem = next(s for s in tier.segments if s.open_edge and len(s.verts) > 2)
     solved = system.cache["solved_fits"]
     fits = dict(solved)
     fits[(tier.name, hem.name)] = {k: v for k, v in fits[(tier.name, hem.name)].items() if k != "skip"}
     Z = np.concatenate([step.uv, step.control])
-    untangle.repair_flips = recording
-    try:
-        calls.clear()
-        system.cache["solved_fits"] = fits
-        _repair_flips(system, Z, Toggles())
-        assert calls and all(c[tier.outer].all() for c in calls)
-        # A pinned vertex (a corner the user dragged) never moves, on a free hem either.
-        calls.clear()
-        system.cache["solved_fits"] = solved
-        pinned = int(hem.verts[len(hem.verts) // 2])
-        _repair_flips(system, Z, Toggles(), pin_ids=np.array([tier.offset + pinned]))
-        assert len(calls) == 2 and all(c[pinned] for c in calls)
-    finally:
-        untangle.repair_flips = real_repair
-    system = prepare(g, extract_psg(g))
+    monkeypatch.setattr(untangle, "repair_flips", recording)
+    calls.clear()
+    system.cache["solved_fits"] = fits
+    _repair_flips(system, Z, Toggles())
+    assert calls and all(c[tier.outer].all() for c in calls)
+    # A pinned vertex (a corner the user dragged) never moves, on a free hem either.
+    calls.clear()
+    system.cache["solved_fits"] = solved
+    pinned = int(hem.verts[len(hem.verts) // 2])
+    _repair_flips(system, Z, Toggles(), pin_ids=np.array([tier.offset + pinned]))
+    assert len(calls) == 2 and all(c[pinned] for c in calls)
+    monkeypatch.setattr(untangle, "repair_flips", real_repair)
+    system = prepare(g, match)
     for toggles in (Toggles(), Toggles.none()):
         step = run(system, Weights(), toggles)
         assert sum(_flipped_count(system, step.uv, i) for i in range(len(system.panels))) == 0
         assert system.cache["flips_repaired"] > 0 and not system.cache["flip_problems"]
         # The lines the solve held are still straight (the repair moved no vertex of theirs).
-        from garment_studio.flatten.result import to_pattern
-
         pieces = metrics.pattern_metrics(to_pattern(system, step, Weights(), toggles), system.garment)["pieces"]
         assert max(m["straightness_max_mm"] for m in pieces.values()) < 0.5
