@@ -293,11 +293,16 @@ def _corner_report(corpus) -> list[str]:
 
 
 def _perimeters(pattern) -> dict[str, float]:
-    """Outline length (mm) of every piece."""
+    """Outline length (mm) of every piece, its darts' legs left out (as the welded outline
+    that :func:`_true_perimeters` measures has them closed)."""
     out = {}
     for p in pattern.pieces:
-        o = p.outline()
-        out[p.name] = float(np.linalg.norm(p.vertices[o] - p.vertices[np.roll(o, -1)], axis=1).sum())
+        legs = {n for d in pattern.darts if d[0] == p.name for n in d[1]}
+        out[p.name] = sum(
+            float(np.linalg.norm(np.diff(p.vertices[s.vertices], axis=0), axis=1).sum())
+            for s in p.segments
+            if s.name not in legs
+        )
     return out
 
 
@@ -470,6 +475,11 @@ def run(args) -> int:
             f"{r['rows']['ours, constraints off'][0]:.3f} | "
             f"{r['rows']['libigl LSCM + ARAP (10 it.)'][0]:.3f} |"
         )
+    out += [
+        "",
+        "Prepare includes seam truing and, on panels with a template dart, the dart check (flatten.darts: the "
+        "panels cut open along their darts and flattened once without constraints).",
+    ]
     out += ["", "## Quality on the timed garments", ""] + _table(timed)
     for r in timed:
         if r["problems"]:

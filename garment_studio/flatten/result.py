@@ -114,7 +114,13 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
     return Pattern(
         pieces=tuple(pieces),
         seams=tuple(seams),
-        darts=tuple((d.panel, tuple(d.edges)) for d in getattr(match, "darts", ())),
+        # The darts flattening opened (flatten.darts): their legs, in outline order.
+        darts=tuple(
+            (p.name, (a.name, b.name))
+            for p in system.panels
+            for a, b in zip(p.segments, p.segments[1:])
+            if a.dart and b.dart and a.partner == (p.name, b.name)
+        ),
         symmetry=tuple(
             (tuple(sp.a), tuple(sp.b), bool(sp.inner))
             for sp in getattr(match, "symmetric_pairs", ())

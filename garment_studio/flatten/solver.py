@@ -76,6 +76,14 @@ STAGE1_ITERATIONS = 5
 STAGE2_ITERATIONS = 15
 WARM_ITERATIONS = 10
 DEGENERATE_AREA = 1e-10
+# An opened dart (flatten.darts) whose panel, flattened alone without constraints,
+# opens it by less than this is closed again: its legs would cross or nearly touch.
+# Corpus, true labels: of the 35 template darts found on the mesh, 15 open by 4
+# degrees or more and stay open (3.4-10.3 degrees in the full solve; the true
+# patterns' darts: 7-15), 20 by -8.7 to 3.5; with 2 degrees instead, two kept darts
+# crossed their legs in the full solve (pants_1004_001, pants_1005_001).  The 13
+# pieces with open darts: truth rms 5.79 -> 4.77 mm, D 0.0135 -> 0.0120.
+DART_MIN_OPENING = np.deg2rad(4.0)
 # The derivative penalties alpha |r'|^2 + beta |r''|^2 (eq. 12) pull a curve shorter
 # and straighter; with the arc-length normalisation they are O(1) even for a good
 # curve, so they are scaled down until they only regularise the control polygon
@@ -322,6 +330,7 @@ class SegmentData:
     length: float = 0.0  # 3D length, mm
     lengths: np.ndarray | None = None  # (k,) per-vertex boundary share (mm)
     direction: np.ndarray | None = None  # (2,) template chord in its pattern frame, grain +y
+    dart: bool = False  # a leg of a dart opened by flatten.darts (its partner is the other leg)
 
 
 @dataclass(eq=False)
@@ -467,7 +476,24 @@ def _lscm_init(V3: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(uv, dtype=np.float64)
 
 
-def prepare(garment, match=None, true_seams: bool = True) -> System:
+def _segment_data(V3: np.ndarray, name: str, kind: str, verts, **fields) -> SegmentData:
+    """A segment over local vertices ``verts``, with its 3D length and per-vertex shares."""
+    verts = np.asarray(verts, dtype=np.int64)
+    d = np.linalg.norm(np.diff(V3[verts], axis=0), axis=1)
+    lengths = np.zeros(len(verts))
+    lengths[:-1] += 0.5 * d
+    lengths[1:] += 0.5 * d
+    return SegmentData(
+        name=name,
+        kind=kind,
+        verts=verts,
+        length=float(d.sum()),
+        lengths=lengths,
+        **{"n_control": 0, "open_edge": False, "partner": None, "reversed_partner": False, "ease": 1.0, **fields},
+    )
+
+
+def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = True) -> System:
     """Precompute everything for flattening ``garment`` that does not depend on the weights.
 
     Parameters
@@ -481,14 +507,16 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
         Move the panel boundaries onto smooth curves along the surface first
         (:mod:`garment_studio.flatten.truing`); ``system.garment`` is then the
         trued garment, which the pattern's metrics and 3D output must use.
+    open_darts : bool
+        Cut the panels open along the template's darts where the mesh shows them
+        (:mod:`garment_studio.flatten.darts`), so the pieces have their wedges; a
+        panel's vertex then appears twice in ``vmap`` along a dart's line.
 
     Returns
     -------
     System
         ``problems`` names every panel or template segment that could not be used.
     """
-    from garment_studio.mesh.topology import boundary_loops, classify_panel, submesh
-
     if garment is None or getattr(garment, "labels", None) is None:
         raise ValueError("The parameter `garment` must be a labelled Garment")
     check_size(garment)
@@ -508,6 +536,19 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
         move = np.linalg.norm(trued.vertices - garment.vertices, axis=1) * garment.mm_per_unit
         truing = {"vertices_moved": int(np.count_nonzero(move)), "max_move_mm": float(move.max(initial=0.0))}
         garment = trued
+    closed = _darts_that_close(garment, match, face_labels) if open_darts else "all"
+    system = _assemble(garment, match, face_labels, problems, closed=closed)
+    system.cache["truing"] = truing
+    return system
+
+
+def _assemble(garment, match, face_labels: np.ndarray, problems: list, closed=None) -> System:
+    """The :class:`System` of :func:`prepare` on the (trued) ``garment``: every panel's
+    mesh, segments and gradient operator.  The template's darts are cut open where
+    the mesh shows them, except ``closed`` (``"all"``, or ``{(panel, first leg): why}``)."""
+    from garment_studio.mesh.topology import boundary_loops, classify_panel, submesh
+
+    problems = list(problems)
     mm = garment.mm_per_unit
     up = np.asarray(garment.up, dtype=np.float64)
     mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
@@ -539,43 +580,69 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
         if n_bad:
             pdata_problems.append(f"panel {name!r}: {n_bad} degenerate triangle(s) ignored by the stretch terms")
         local = {int(g): i for i, g in enumerate(vmap)}
+        seg_ids = {s.name: np.asarray([local.get(int(v), -1) for v in s.vertices], dtype=np.int64) for s in pb.segments}
+        darts = [
+            (local[d["vertex"]], d["legs"], d["length_mm"])
+            for (label, _), d in (getattr(match, "extra", None) or {}).get("dart_mouths", {}).items()
+            if label == name and d["vertex"] in local and all(len(v) and v.min() >= 0 for v in seg_ids.values())
+        ]
+        if closed == "all":
+            darts = []
+        elif closed:
+            pdata_problems += [closed[(name, d[1][0])] for d in darts if (name, d[1][0]) in closed]
+            darts = [d for d in darts if (name, d[1][0]) not in closed]
+        legs = []
+        if darts:
+            from garment_studio.flatten.darts import open_darts as cut_darts
+
+            F, copied, seg_ids, legs, missing = cut_darts(V3, F, seg_ids, darts)
+            V3, vmap = np.vstack([V3, V3[copied]]), np.concatenate([vmap, vmap[copied]])
+            for a, b in missing:
+                pdata_problems.append(
+                    f"panel {name!r}: the template's dart ({a}, {b}) is not found on the mesh (no welded dart "
+                    "line ending in a point); the piece has no dart there"
+                )
         loops = boundary_loops(F)
         outer = loops[0]
         grain3 = np.asarray(pb.grain, dtype=np.float64) if pb.grain is not None else up
         segs = []
         for s in pb.segments:
-            ids = [local.get(int(v), -1) for v in s.vertices]
+            ids = seg_ids[s.name]
             if len(ids) < 2 or min(ids) < 0:
                 pdata_problems.append(
                     f"panel {name!r}: segment {s.name!r} runs over vertices outside the panel; it is not constrained"
                 )
                 continue
-            verts = np.asarray(ids, dtype=np.int64)
-            d = np.linalg.norm(np.diff(V3[verts], axis=0), axis=1)
-            lengths = np.zeros(len(verts))
-            lengths[:-1] += 0.5 * d
-            lengths[1:] += 0.5 * d
             kind = s.kind if s.kind in ("straight", "curve") else "curve"
             n_ctrl = max(4, int(s.n_control)) if kind == "curve" else 0
-            if kind == "curve" and len(verts) < 4:
+            if kind == "curve" and len(ids) < 4:
                 kind, n_ctrl = "straight", 0  # too few points to carry a spline
             if kind == "curve":
-                n_ctrl = min(n_ctrl, max(4, len(verts) - 1))
+                n_ctrl = min(n_ctrl, max(4, len(ids) - 1))
             segs.append(
-                SegmentData(
-                    name=s.name,
-                    kind=kind,
-                    verts=verts,
+                _segment_data(
+                    V3,
+                    s.name,
+                    kind,
+                    ids,
                     n_control=n_ctrl,
                     open_edge=bool(s.open_edge),
                     partner=tuple(s.partner) if s.partner else None,
                     reversed_partner=bool(s.reversed_partner),
                     ease=float(s.ease) if np.isfinite(s.ease) and s.ease > 0 else 1.0,
-                    length=float(d.sum()),
-                    lengths=lengths,
                     direction=_unit2(getattr(s, "direction", None)),
                 )
             )
+            # An opened dart follows the segment before its mouth: two straight legs
+            # sewn to each other, so they come out straight and equally long.
+            for (first, a), (second, b) in legs:
+                if a[0] == ids[-1]:
+                    for leg, verts, other in ((first, a, second), (second, b, first)):
+                        segs.append(
+                            _segment_data(
+                                V3, leg, "straight", verts, partner=(name, other), reversed_partner=True, dart=True
+                            )
+                        )
         problems.extend(pdata_problems)
         panels.append(
             PanelData(
@@ -650,9 +717,54 @@ def prepare(garment, match=None, true_seams: bool = True) -> System:
         seam_pairs=[],
         problems=problems,
     )
-    system.cache["truing"] = truing
     _build_pairs(system)
     return system
+
+
+def _dart_opening(X: np.ndarray, first: SegmentData, second: SegmentData) -> float:
+    """Radians the flattened dart opens at its point: the angle from its first leg's
+    mouth to its second's, seen from the point, positive where the wedge is open (the
+    outline runs counter-clockwise), negative where the legs cross."""
+    point = X[first.verts[-1]]
+    a, b = X[first.verts[0]] - point, X[second.verts[-1]] - point
+    return float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
+
+
+def _dart_pairs(p: PanelData):
+    legs = [s for s in p.segments if s.dart]
+    return list(zip(legs[::2], legs[1::2]))
+
+
+def _darts_that_close(garment, match, face_labels: np.ndarray) -> dict:
+    """``{(panel, first leg): why}``: the template's darts that close up when opened.
+
+    The panels with a dart are cut open and flattened on their own, stretch and
+    rigidity only (as the whole garment would be without constraints: the panels
+    are then independent); a dart whose wedge opens by less than DART_MIN_OPENING
+    (its legs may even cross) is one the drape has stretched the cloth over, and a
+    wedge there makes a piece that cannot be cut.
+    """
+    from dataclasses import replace
+
+    darted = {label for label, _ in (getattr(match, "extra", None) or {}).get("dart_mouths", {})}
+    if not darted:
+        return {}
+    alone = replace(match, panels={k: v for k, v in match.panels.items() if k in darted}, symmetric_pairs=())
+    sub = _assemble(garment, alone, face_labels, [])
+    if not any(_dart_pairs(p) for p in sub.panels):
+        return {}
+    X = run(sub, Weights(), Toggles.none()).uv
+    closed = {}
+    for p in sub.panels:
+        Xp = X[p.offset : p.offset + p.n]
+        for first, second in _dart_pairs(p):
+            opening = _dart_opening(Xp, first, second)
+            if opening < DART_MIN_OPENING:
+                closed[(p.name, first.name)] = (
+                    f"panel {p.name!r}: its dart ({first.name}, {second.name}) closes up when flattened (it opens by "
+                    f"{np.degrees(opening):.1f} degrees: the drape stretches the cloth over it); the piece has no dart there"
+                )
+    return closed
 
 
 def _seg_lookup(system: System):
@@ -700,8 +812,8 @@ def _build_pairs(system: System) -> None:
                 continue
             seen.add(key)
             j, t = lookup[s.partner]
-            if j == i:
-                continue  # a dart: its two sides are the same panel's, closed only in 3D
+            if j == i and not (s.dart and t.dart):
+                continue  # a closed dart: its two sides are the same panel's
             q = system.panels[j]
             # The seam's ends are the first and last vertices the two sides share (at a
             # junction of three or four panels the segments' own corners may differ).

@@ -509,6 +509,18 @@ def _fractions(segs: list[TemplateSegment]) -> tuple[np.ndarray, bool]:
     return c[:-1] / c[-1], known
 
 
+def _dart_length_mm(garment, tpanel, edges, dart_edges, segments) -> float | None:
+    """The template dart's mean leg length, scaled by the mesh panel's outline over the
+    template panel's without its darts (the mesh's outline has them closed), in mm."""
+    legs = [tpanel.segment(e).length for e in edges]
+    rest = [s.length for s in tpanel.segments if (tpanel.id, s.name) not in dart_edges]
+    if any(x is None for x in legs + rest) or sum(rest) <= 0:
+        return None
+    V = garment.vertices
+    outline = sum(float(np.linalg.norm(np.diff(V[np.asarray(s.vertices)], axis=0), axis=1).sum()) for s in segments)
+    return 0.5 * sum(legs) * outline * garment.mm_per_unit / sum(rest)
+
+
 def extract_psg(
     garment,
     template: Template | None = None,
@@ -951,21 +963,26 @@ def extract_psg(
 
     # Darts and symmetry from the template, for the panels present.
     darts = []
-    dart_vertices = {}
+    dart_mouths = {}
     for d in template.darts:
         tp = template.panel(d.panel)
         if tp.label not in out_panels:
             continue
         darts.append(Dart(panel=tp.label, edges=d.edges))
-        # The dart's mouth: the corner between the segments just before and after it.
+        # The dart's mouth: the corner between the segments just before and after it
+        # (the welded dart's line leaves the outline there; flatten.darts opens it).
         idx = [tp.index(e) for e in d.edges]
         n = len(tp.segments)
         before = tp.segments[(min(idx) - 1) % n].name
         after = tp.segments[(max(idx) + 1) % n].name
         segs = {s.name: s for s in out_panels[tp.label].segments}
         if before in segs and after in segs and int(segs[before].vertices[-1]) == int(segs[after].vertices[0]):
-            dart_vertices[(tp.label, d.edges)] = int(segs[before].vertices[-1])
-    extra["dart_vertices"] = dart_vertices
+            dart_mouths[(tp.label, d.edges)] = {
+                "vertex": int(segs[before].vertices[-1]),
+                "legs": (tp.segments[min(idx)].name, tp.segments[max(idx)].name),
+                "length_mm": _dart_length_mm(garment, tp, d.edges, dart_edges, out_panels[tp.label].segments),
+            }
+    extra["dart_mouths"] = dart_mouths
     sym = []
     for s in template.symmetric:
         if s.a[1] is None or s.b[1] is None:

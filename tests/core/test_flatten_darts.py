@@ -1,0 +1,170 @@
+"""Opening darts (flatten.darts): a welded dart's line is found on the mesh, cut open,
+and the flattened piece gets the dart's wedge."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from garment_studio.flatten.darts import angle_deficit, cut_open, dart_line, open_darts
+from garment_studio.mesh.topology import boundary_loops
+
+DART = np.deg2rad(20.0)
+
+
+def _cone(rings: int = 12, sectors: int = 48, radius: float = 200.0, flat: bool = False):
+    """A cone (mm) whose point lacks DART of its angle, meshed by a polar grid: every
+    radial grid line from the rim to the point is a welded dart's line."""
+    sin_a = 1.0 if flat else 1.0 - DART / (2 * np.pi)
+    phi = np.linspace(0.0, 2 * np.pi, sectors, endpoint=False)
+    r = radius * np.arange(1, rings + 1) / rings
+    R, P = np.meshgrid(r, phi, indexing="ij")
+    ring = np.column_stack(
+        [(R * sin_a * np.cos(P)).ravel(), (R * sin_a * np.sin(P)).ravel(), (-R * np.sqrt(1 - sin_a**2)).ravel()]
+    )
+    V = np.vstack([[0.0, 0.0, 0.0], ring])
+    idx = lambda i, j: 1 + i * sectors + j % sectors  # noqa: E731
+    F = [[0, idx(0, j), idx(0, j + 1)] for j in range(sectors)]
+    for i in range(rings - 1):
+        for j in range(sectors):
+            a, b, c, d = idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j)
+            F += [[a, d, c], [a, c, b]]
+    return V, np.asarray(F, dtype=np.int64)
+
+
+def _rim_segments(F, mouth: int = 1 + 11 * 48):
+    """The outline starting at ``mouth`` (by default the rim vertex at angle 0 of the
+    default cone), and the rim as two segments meeting there."""
+    outline = boundary_loops(F)[0]
+    outline = np.roll(outline, -int(np.flatnonzero(outline == mouth)[0]))
+    return outline, {"before": np.append(outline[1:], outline[0]), "after": outline[:2]}
+
+
+def _opening_deg(X, first, second):
+    point = X[first[-1]]
+    a, b = X[first[0]] - point, X[second[-1]] - point
+    return abs(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+
+
+def test_the_dart_line_runs_from_the_mouth_to_the_point():
+    V, F = _cone()
+    assert np.degrees(angle_deficit(V, F)[0]) == pytest.approx(20.0, abs=0.5)
+    outline, _ = _rim_segments(F)
+    line = dart_line(V, F, outline, int(outline[0]), length=200.0)
+    assert line is not None
+    assert line[-1] == 0  # the point
+    assert line[0] in outline[[0, 1, 2, -1, -2]]
+    assert len(line) == 13  # straight in along a radial grid line, one vertex per ring
+
+
+def test_no_dart_is_found_where_the_cloth_lacks_no_angle():
+    V, F = _cone(flat=True)
+    outline, _ = _rim_segments(F)
+    assert dart_line(V, F, outline, int(outline[0]), length=200.0) is None
+
+
+def test_the_cut_cone_flattens_with_the_darts_wedge():
+    import igl
+
+    V, F = _cone()
+    outline, segments = _rim_segments(F)
+    F2, copied, segments, legs, missing = open_darts(V, F, segments, [(int(outline[0]), ("in", "out"), 200.0)])
+    assert not missing and len(legs) == 1
+    (first, a), (second, b) = legs[0]
+    assert (first, second) == ("in", "out")
+    V2 = np.vstack([V, V[copied]])
+    # One outline through both legs: before -> into the point -> back out -> after.
+    loop = boundary_loops(F2)
+    assert len(loop) == 1 and len(loop[0]) == len(outline) + 2 * 12
+    assert segments["before"][-1] == a[0] and a[-1] == b[0] == 0 and b[-1] == segments["after"][0]
+    assert np.array_equal(V2[a], V2[b[::-1]])  # the two legs are the same line in 3D
+    # The development of a cone is a sector: conformal flattening opens exactly the dart.
+    fixed = np.array([1, 1 + 6 * 48 + 24])
+    uv, _ = igl.lscm(V2, F2, fixed, (V2[fixed] - V2[0])[:, :2])
+    assert _opening_deg(uv, a, b) == pytest.approx(20.0, abs=1.0)
+
+
+def test_every_face_at_the_cut_keeps_to_one_side_of_it():
+    V, F = _cone()
+    outline, _ = _rim_segments(F)
+    line = dart_line(V, F, outline, int(outline[0]), length=200.0)
+    F2, copies = cut_open(F, len(V), line)
+    assert len(copies) == len(line) - 1
+    uses_copy = np.isin(F2, copies).any(axis=1)
+    uses_line = np.isin(F2, line[:-1]).any(axis=1)
+    assert uses_copy.any() and uses_line.any()
+    assert not np.any(np.isin(F2, copies).any(axis=1) & np.isin(F2, line[:-1]).any(axis=1))
+
+
+# ------------------------------------------------------------------ the corpus
+def _true_dart_vertices(cg, garment):
+    """Vertices with two true pattern positions within one panel: on a welded dart."""
+    corners = np.round(cg.pattern_corners_cm(), 2)
+    seen: dict = {}
+    for f, face in enumerate(garment.faces):
+        for k in range(3):
+            seen.setdefault((int(face[k]), int(garment.labels[f])), set()).add(tuple(corners[f, k]))
+    out = np.zeros(garment.n_vertices, dtype=bool)
+    out[[v for (v, _), pts in seen.items() if len(pts) > 1]] = True
+    return out
+
+
+def _darted_corpus(limit: int):
+    """The smallest corpus garments (true labels) whose template and true pattern both have darts."""
+    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.psg import extract_psg
+
+    if not default_corpus_root().is_dir():
+        pytest.skip("../shared/data/garmentcode is not present")
+    out = []
+    for cg in sorted(iter_corpus(default_corpus_root()), key=lambda c: c.mesh_path.stat().st_size):
+        stitches = cg.specification()["pattern"].get("stitches", [])
+        if not any(s[0]["panel"] == s[1]["panel"] for s in stitches):
+            continue
+        g = cg.load()
+        g = g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names))
+        match = extract_psg(g)
+        if match.extra["dart_mouths"]:
+            out.append((cg, g, match))
+        if len(out) == limit:
+            break
+    if not out:
+        pytest.skip("no corpus garment with darts in its template and its pattern")
+    return out
+
+
+def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their_patterns():
+    from garment_studio.flatten.metrics import pattern_metrics
+    from garment_studio.flatten.result import to_pattern
+    from garment_studio.flatten.solver import Toggles, Weights, _dart_opening, _dart_pairs, prepare, run
+
+    opened_any = closed_any = 0
+    with_darts, without = [], []
+    for cg, g, match in _darted_corpus(4):
+        on_dart = _true_dart_vertices(cg, g)
+        rms = {}
+        for open_darts_ in (False, True):
+            system = prepare(g, match, open_darts=open_darts_)
+            step = run(system, Weights(), Toggles())
+            pattern = to_pattern(system, step, Weights(), Toggles())
+            metrics = pattern_metrics(pattern, system.garment, cg.pattern_corners_cm())["pieces"]
+            rms[open_darts_] = {k: m["truth"]["rms_mm"] for k, m in metrics.items()}
+        darted = {piece for piece, _ in pattern.darts}
+        opened_any += len(pattern.darts)
+        closed_any += sum("closes up when flattened" in m for m in system.problems)
+        for p in system.panels:
+            X = step.uv[p.offset : p.offset + p.n]
+            # A dart stays open only where its wedge opens: the others are closed again.
+            assert all(_dart_opening(X, a, b) > 0 for a, b in _dart_pairs(p)), f"{cg.name} {p.name}"
+            legs = [s for s in p.segments if s.dart]
+            assert len(legs) == 2 * sum(piece == p.name for piece, _ in pattern.darts)
+            for s in legs:
+                assert on_dart[p.vmap[s.verts[1:-1]]].all(), f"{cg.name} {p.name} {s.name} is off the true dart"
+        for piece in darted:
+            assert not metrics[piece]["self_intersects"] and metrics[piece]["flipped"] == 0
+        with_darts += [rms[True][k] for k in darted]
+        without += [rms[False][k] for k in darted]
+    assert opened_any > 0 and closed_any > 0
+    # Nearer the true patterns on the whole (pants_1004_001's left back: 2.12 -> 2.21 mm).
+    assert np.mean(with_darts) < 0.9 * np.mean(without)
