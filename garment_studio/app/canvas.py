@@ -17,6 +17,17 @@ FIT_MARGIN_MM = 25.0  # room around the pattern when it is fitted in the view
 SCENE_MARGIN_MM = 50.0  # the scene rect around the pieces (room to pan past the fitted view)
 
 
+class _DartLeg:
+    """A dart's leg on a flattened piece: drawn like a straight seam, not in the pattern graph."""
+
+    kind = "straight"
+    open_edge = False
+    partner = None
+
+    def __init__(self, name: str):
+        self.name = name
+
+
 def _label_font() -> QtGui.QFont:
     font = QtGui.QFont()
     font.setPointSize(8)
@@ -436,8 +447,12 @@ class PatternCanvas(QtWidgets.QGraphicsView):
         boundary = self.psg.panels.get(pname) if pname is not None else None
         items["boundary"], items["pname"] = boundary, pname
         if boundary is not None:
-            for seg in boundary.segments:
-                ids = local(seg.vertices)
+            by_name = {seg.name: seg for seg in boundary.segments}
+            if outline.segments:  # the flattened piece's own, darts' legs included
+                drawn = [(by_name.get(parent) or _DartLeg(name), ids) for name, ids, parent in outline.segments]
+            else:
+                drawn = [(seg, local(seg.vertices)) for seg in boundary.segments]
+            for seg, ids in drawn:
                 if len(ids) < 2:
                     continue
                 rgb_k = OPEN_RGB if seg.open_edge else (CURVE_RGB if seg.kind == "curve" else STRAIGHT_RGB)
@@ -448,7 +463,8 @@ class PatternCanvas(QtWidgets.QGraphicsView):
                 item = scene.addPath(QtGui.QPainterPath(), pen)
                 item.setZValue(2)
                 item.setData(0, name)
-                item.setData(1, seg.name)
+                # A dart's leg is not in the pattern graph: nothing to edit, no seam to number.
+                item.setData(1, None if isinstance(seg, _DartLeg) else seg.name)
                 item.setData(2, pname)
                 item.setToolTip(f"{name} / {seg.name}: {seg.kind}{' (open edge)' if seg.open_edge else ''}")
                 items["segments"].append((item, ids, seg))

@@ -81,6 +81,11 @@ class PanelOutline:
     faces: np.ndarray  # (f, 3) panel-local faces
     face_map: np.ndarray  # (f,) garment face of each panel face
     loops: tuple[np.ndarray, ...]  # panel-local vertex loops, outer (longest) first
+    # The flattened piece's outline segments, in order: (name, panel-local ids, the
+    # pattern graph's segment it is or is part of, None for a dart's leg).  A dart cut
+    # open gives a panel vertex two copies, so the graph's garment vertex ids alone do
+    # not say which copy a segment runs through.
+    segments: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -631,7 +636,17 @@ def _system_outlines(system, seg: Segmentation) -> dict[str, PanelOutline]:
     for p in system.panels:
         if 0 <= p.label < len(seg.names):
             loops = (np.asarray(p.outer, dtype=np.int64), *(np.asarray(h, dtype=np.int64) for h in p.holes))
-            out[seg.names[p.label]] = PanelOutline(seg.names[p.label], p.label, p.vmap, p.faces, p.fmap, loops)
+            segments = tuple(
+                (
+                    s.name,
+                    np.asarray(s.verts, dtype=np.int64),
+                    None if s.dart else s.name.split(".")[0] if s.split else s.name,
+                )
+                for s in p.segments
+            )
+            out[seg.names[p.label]] = PanelOutline(
+                seg.names[p.label], p.label, p.vmap, p.faces, p.fmap, loops, segments
+            )
     return out
 
 

@@ -78,12 +78,16 @@ WARM_ITERATIONS = 10
 DEGENERATE_AREA = 1e-10
 # An opened dart (flatten.darts) whose panel, flattened alone without constraints,
 # opens it by less than this is closed again: its legs would cross or nearly touch.
-# Corpus, true labels: of the 35 template darts found on the mesh, 15 open by 4
-# degrees or more and stay open (3.4-10.3 degrees in the full solve; the true
-# patterns' darts: 7-15), 20 by -8.7 to 3.5; with 2 degrees instead, two kept darts
-# crossed their legs in the full solve (pants_1004_001, pants_1005_001).  The 13
-# pieces with open darts: truth rms 5.79 -> 4.77 mm, D 0.0135 -> 0.0120.
+# Corpus, true labels: of the 61 dart lines found, 28 open by less (-8.7 to 3.8
+# degrees), 4 more are closed with their mirror image (DART_MIRROR_TOLERANCE) and 29
+# stay open; the true patterns' darts open 7-15 degrees.  At 2 degrees, the backs of
+# pants_1004_001 and pants_1005_001 kept darts opening 3.1-3.7 degrees and their
+# outlines crossed themselves.  The 21 pieces with open darts: truth rms 8.28 -> 5.99
+# mm (20 nearer), D 0.0151 -> 0.0109; none crosses itself or flips a triangle.
 DART_MIN_OPENING = np.deg2rad(4.0)
+# A dart of a left or right panel stays open only where the mirror panel opens one
+# within this share of the garment's diagonal of its point's mirror image.
+DART_MIRROR_TOLERANCE = 0.03
 # The derivative penalties alpha |r'|^2 + beta |r''|^2 (eq. 12) pull a curve shorter
 # and straighter; with the arc-length normalisation they are O(1) even for a good
 # curve, so they are scaled down until they only regularise the control polygon
@@ -331,6 +335,7 @@ class SegmentData:
     lengths: np.ndarray | None = None  # (k,) per-vertex boundary share (mm)
     direction: np.ndarray | None = None  # (2,) template chord in its pattern frame, grain +y
     dart: bool = False  # a leg of a dart opened by flatten.darts (its partner is the other leg)
+    split: bool = False  # a part of a template segment cut in two at a dart's mouth
 
 
 @dataclass(eq=False)
@@ -536,132 +541,145 @@ def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = Tru
         move = np.linalg.norm(trued.vertices - garment.vertices, axis=1) * garment.mm_per_unit
         truing = {"vertices_moved": int(np.count_nonzero(move)), "max_move_mm": float(move.max(initial=0.0))}
         garment = trued
-    closed = _darts_that_close(garment, match, face_labels) if open_darts else "all"
-    system = _assemble(garment, match, face_labels, problems, closed=closed)
+    mm = garment.mm_per_unit
+    mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
+    built = {
+        name: _panel(garment, name, pb, face_labels, match, mean_area, open_darts) for name, pb in match.panels.items()
+    }
+    if open_darts:
+        closing = _darts_that_close(garment, match, [b[0] for b in built.values() if b[0]], mean_area)
+        for name, (points, why) in _unmirrored_darts(
+            garment, {k: b[0] for k, b in built.items() if b[0]}, closing
+        ).items():
+            closed, whys = closing.setdefault(name, (set(), []))
+            closed |= points
+            whys += why
+        for name, (closed, why) in closing.items():
+            built[name] = _panel(garment, name, match.panels[name], face_labels, match, mean_area, True, closed)
+            built[name][1].extend(why)
+    panels = [b[0] for b in built.values() if b[0] is not None]
+    system = _system(garment, match, panels, problems + [m for b in built.values() for m in b[1]], mean_area)
     system.cache["truing"] = truing
     return system
 
 
-def _assemble(garment, match, face_labels: np.ndarray, problems: list, closed=None) -> System:
-    """The :class:`System` of :func:`prepare` on the (trued) ``garment``: every panel's
-    mesh, segments and gradient operator.  The template's darts are cut open where
-    the mesh shows them, except ``closed`` (``"all"``, or ``{(panel, first leg): why}``)."""
+def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, closed=()):
+    """One panel of :func:`prepare`: ``(PanelData or None, problems)``, its darts cut
+    open (flatten.darts) unless ``open_darts`` is False, but those whose point is in
+    ``closed`` (local vertex ids)."""
     from garment_studio.mesh.topology import boundary_loops, classify_panel, submesh
 
-    problems = list(problems)
     mm = garment.mm_per_unit
     up = np.asarray(garment.up, dtype=np.float64)
-    mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
+    face_ids = np.flatnonzero(face_labels == pb.label)
+    if len(face_ids) == 0:
+        return None, [f"panel {name!r}: no faces carry its label; it is not flattened"]
+    V3, F, vmap = submesh(garment.vertices * mm, garment.faces, face_ids)
+    shape = classify_panel(F)
+    if shape.kind in ("closed", "pieces", "empty"):
+        what = {
+            "closed": "is a closed surface (no boundary to open it along)",
+            "pieces": f"is {shape.n_components} separate pieces",
+            "empty": "is empty",
+        }[shape.kind]
+        return None, [f"panel {name!r} {what}; it is not flattened"]
+    _, area_f, _, ok = _rest_frames(V3, F, up)
+    area = float(area_f[ok].sum())
+    if area <= DEGENERATE_AREA * mean_area * max(len(F), 1) or not np.isfinite(area):
+        return None, [f"panel {name!r} has zero area; it is not flattened"]
+    pdata_problems = []
+    n_bad = int(np.sum(~ok | (area_f < DEGENERATE_AREA * mean_area)))
+    if n_bad:
+        pdata_problems.append(f"panel {name!r}: {n_bad} degenerate triangle(s) ignored by the stretch terms")
+    local = {int(g): i for i, g in enumerate(vmap)}
+    seg_ids = {s.name: np.asarray([local.get(int(v), -1) for v in s.vertices], dtype=np.int64) for s in pb.segments}
+    by_name = {s.name: s for s in pb.segments}
+    legs, parents = [], {}
+    if open_darts and all(len(v) >= 2 and v.min() >= 0 for v in seg_ids.values()):
+        from garment_studio.flatten.darts import open_darts as cut_darts
 
-    panels: list[PanelData] = []
-    offset = 0
-    for name, pb in match.panels.items():
-        face_ids = np.flatnonzero(face_labels == pb.label)
-        if len(face_ids) == 0:
-            problems.append(f"panel {name!r}: no faces carry its label; it is not flattened")
-            continue
-        V3, F, vmap = submesh(garment.vertices * mm, garment.faces, face_ids)
-        shape = classify_panel(F)
-        if shape.kind in ("closed", "pieces", "empty"):
-            what = {
-                "closed": "is a closed surface (no boundary to open it along)",
-                "pieces": f"is {shape.n_components} separate pieces",
-                "empty": "is empty",
-            }[shape.kind]
-            problems.append(f"panel {name!r} {what}; it is not flattened")
-            continue
-        _, area_f, _, ok = _rest_frames(V3, F, up)
-        area = float(area_f[ok].sum())
-        if area <= DEGENERATE_AREA * mean_area * max(len(F), 1) or not np.isfinite(area):
-            problems.append(f"panel {name!r} has zero area; it is not flattened")
-            continue
-        pdata_problems = []
-        n_bad = int(np.sum(~ok | (area_f < DEGENERATE_AREA * mean_area)))
-        if n_bad:
-            pdata_problems.append(f"panel {name!r}: {n_bad} degenerate triangle(s) ignored by the stretch terms")
-        local = {int(g): i for i, g in enumerate(vmap)}
-        seg_ids = {s.name: np.asarray([local.get(int(v), -1) for v in s.vertices], dtype=np.int64) for s in pb.segments}
         darts = [
             (local[d["vertex"]], d["legs"], d["length_mm"])
             for (label, _), d in (getattr(match, "extra", None) or {}).get("dart_mouths", {}).items()
-            if label == name and d["vertex"] in local and all(len(v) and v.min() >= 0 for v in seg_ids.values())
+            if label == name and d["vertex"] in local
         ]
-        if closed == "all":
-            darts = []
-        elif closed:
-            pdata_problems += [closed[(name, d[1][0])] for d in darts if (name, d[1][0]) in closed]
-            darts = [d for d in darts if (name, d[1][0]) not in closed]
-        legs = []
-        if darts:
-            from garment_studio.flatten.darts import open_darts as cut_darts
-
-            F, copied, seg_ids, legs, missing = cut_darts(V3, F, seg_ids, darts)
-            V3, vmap = np.vstack([V3, V3[copied]]), np.concatenate([vmap, vmap[copied]])
-            for a, b in missing:
-                pdata_problems.append(
-                    f"panel {name!r}: the template's dart ({a}, {b}) is not found on the mesh (no welded dart "
-                    "line ending in a point); the piece has no dart there"
-                )
-        loops = boundary_loops(F)
-        outer = loops[0]
-        grain3 = np.asarray(pb.grain, dtype=np.float64) if pb.grain is not None else up
-        segs = []
-        for s in pb.segments:
-            ids = seg_ids[s.name]
-            if len(ids) < 2 or min(ids) < 0:
-                pdata_problems.append(
-                    f"panel {name!r}: segment {s.name!r} runs over vertices outside the panel; it is not constrained"
-                )
-                continue
-            kind = s.kind if s.kind in ("straight", "curve") else "curve"
-            n_ctrl = max(4, int(s.n_control)) if kind == "curve" else 0
-            if kind == "curve" and len(ids) < 4:
-                kind, n_ctrl = "straight", 0  # too few points to carry a spline
-            if kind == "curve":
-                n_ctrl = min(n_ctrl, max(4, len(ids) - 1))
-            segs.append(
-                _segment_data(
-                    V3,
-                    s.name,
-                    kind,
-                    ids,
-                    n_control=n_ctrl,
-                    open_edge=bool(s.open_edge),
-                    partner=tuple(s.partner) if s.partner else None,
-                    reversed_partner=bool(s.reversed_partner),
-                    ease=float(s.ease) if np.isfinite(s.ease) and s.ease > 0 else 1.0,
-                    direction=_unit2(getattr(s, "direction", None)),
-                )
+        cut = cut_darts(V3, F, seg_ids, darts, closed=closed)
+        F, seg_ids, legs, parents = cut.faces, cut.segments, cut.darts, cut.parents
+        V3, vmap = np.vstack([V3, V3[cut.copied]]), np.concatenate([vmap, vmap[cut.copied]])
+        for a, b in cut.missing:
+            pdata_problems.append(
+                f"panel {name!r}: the template's dart ({a}, {b}) is not found on the mesh (no welded dart "
+                "line ending in a point); the piece has no dart there"
             )
-            # An opened dart follows the segment before its mouth: two straight legs
-            # sewn to each other, so they come out straight and equally long.
-            for (first, a), (second, b) in legs:
-                if a[0] == ids[-1]:
-                    for leg, verts, other in ((first, a, second), (second, b, first)):
-                        segs.append(
-                            _segment_data(
-                                V3, leg, "straight", verts, partner=(name, other), reversed_partner=True, dart=True
-                            )
-                        )
-        problems.extend(pdata_problems)
-        panels.append(
-            PanelData(
-                name=name,
-                label=int(pb.label),
-                vmap=vmap,
-                fmap=face_ids,
-                faces=F,
-                V3=V3,
-                offset=offset,
-                area=area,
-                outer=outer,
-                holes=tuple(loops[1:]),
-                segments=segs,
-                grain3=grain3,
-                problems=pdata_problems,
+    loops = boundary_loops(F)
+    outer = loops[0]
+    grain3 = np.asarray(pb.grain, dtype=np.float64) if pb.grain is not None else up
+    segs = []
+    for seg_name, ids in seg_ids.items():
+        s = by_name[parents.get(seg_name, seg_name)]
+        if len(ids) < 2 or min(ids) < 0:
+            pdata_problems.append(
+                f"panel {name!r}: segment {s.name!r} runs over vertices outside the panel; it is not constrained"
+            )
+            continue
+        kind = s.kind if s.kind in ("straight", "curve") else "curve"
+        n_ctrl = max(4, int(s.n_control)) if kind == "curve" else 0
+        if kind == "curve" and len(ids) < 4:
+            kind, n_ctrl = "straight", 0  # too few points to carry a spline
+        if kind == "curve":
+            n_ctrl = min(n_ctrl, max(4, len(ids) - 1))
+        segs.append(
+            _segment_data(
+                V3,
+                seg_name,
+                kind,
+                ids,
+                n_control=n_ctrl,
+                open_edge=bool(s.open_edge),
+                partner=tuple(s.partner) if s.partner else None,
+                reversed_partner=bool(s.reversed_partner),
+                ease=float(s.ease) if np.isfinite(s.ease) and s.ease > 0 else 1.0,
+                # Cut in two at a dart's mouth: neither part is the template's segment,
+                # whose direction and symmetry partners are the whole one's.
+                direction=None if s.name in parents.values() else _unit2(getattr(s, "direction", None)),
+                split=s.name in parents.values(),
             )
         )
-        offset += len(vmap)
+        # An opened dart follows the segment before its mouth: two straight legs
+        # sewn to each other, so they come out straight and equally long.
+        for (first, a), (second, b) in legs:
+            if a[0] == ids[-1]:
+                for leg, verts, other in ((first, a, second), (second, b, first)):
+                    segs.append(
+                        _segment_data(
+                            V3, leg, "straight", verts, partner=(name, other), reversed_partner=True, dart=True
+                        )
+                    )
+    panel = PanelData(
+        name=name,
+        label=int(pb.label),
+        vmap=vmap,
+        fmap=face_ids,
+        faces=F,
+        V3=V3,
+        offset=0,
+        area=area,
+        outer=outer,
+        holes=tuple(loops[1:]),
+        segments=segs,
+        grain3=grain3,
+        problems=pdata_problems,
+    )
+    return panel, list(pdata_problems)
+
+
+def _system(garment, match, panels: list, problems: list, mean_area: float) -> System:
+    """The :class:`System` over ``panels`` (their unknowns numbered here, in order):
+    the gradient operator and the symmetry and seam correspondences."""
+    offset = 0
+    for p in panels:
+        p.offset = offset
+        offset += p.n
     n_vertices = offset
     # Interior control points of every curve, after the vertices.
     n_unknowns = n_vertices
@@ -715,7 +733,7 @@ def _assemble(garment, match, face_labels: np.ndarray, problems: list, closed=No
         inner_pairs=[],
         cross_pairs=[],
         seam_pairs=[],
-        problems=problems,
+        problems=list(problems),
     )
     _build_pairs(system)
     return system
@@ -735,36 +753,78 @@ def _dart_pairs(p: PanelData):
     return list(zip(legs[::2], legs[1::2]))
 
 
-def _darts_that_close(garment, match, face_labels: np.ndarray) -> dict:
-    """``{(panel, first leg): why}``: the template's darts that close up when opened.
+def _darts_that_close(garment, match, panels: list, mean_area: float) -> dict:
+    """``{panel: (closed points, problems)}``: the opened darts that close up again.
 
-    The panels with a dart are cut open and flattened on their own, stretch and
-    rigidity only (as the whole garment would be without constraints: the panels
-    are then independent); a dart whose wedge opens by less than DART_MIN_OPENING
-    (its legs may even cross) is one the drape has stretched the cloth over, and a
-    wedge there makes a piece that cannot be cut.
+    The panels with an opened dart are flattened on their own, stretch and rigidity
+    only (as the whole garment would be without constraints: the panels are then
+    independent); a dart whose wedge opens by less than DART_MIN_OPENING (its legs
+    may even cross) is one the drape has stretched the cloth over, and a wedge
+    there makes a piece that cannot be cut.
     """
     from dataclasses import replace
 
-    darted = {label for label, _ in (getattr(match, "extra", None) or {}).get("dart_mouths", {})}
+    darted = [p for p in panels if _dart_pairs(p)]
     if not darted:
         return {}
-    alone = replace(match, panels={k: v for k, v in match.panels.items() if k in darted}, symmetric_pairs=())
-    sub = _assemble(garment, alone, face_labels, [])
-    if not any(_dart_pairs(p) for p in sub.panels):
-        return {}
-    X = run(sub, Weights(), Toggles.none()).uv
-    closed = {}
-    for p in sub.panels:
+    X = run(_system(garment, replace(match, symmetric_pairs=()), darted, [], mean_area), Weights(), Toggles.none()).uv
+    out = {}
+    for p in darted:
         Xp = X[p.offset : p.offset + p.n]
         for first, second in _dart_pairs(p):
             opening = _dart_opening(Xp, first, second)
             if opening < DART_MIN_OPENING:
-                closed[(p.name, first.name)] = (
+                points, why = out.setdefault(p.name, (set(), []))
+                points.add(int(first.verts[-1]))
+                why.append(
                     f"panel {p.name!r}: its dart ({first.name}, {second.name}) closes up when flattened (it opens by "
                     f"{np.degrees(opening):.1f} degrees: the drape stretches the cloth over it); the piece has no dart there"
                 )
-    return closed
+    return out
+
+
+def _mirror_label(name: str) -> str | None:
+    for a, b in (("left", "right"), ("right", "left")):
+        if a in name:
+            return name.replace(a, b)
+    return None
+
+
+def _unmirrored_darts(garment, panels: dict, closing: dict) -> dict:
+    """``{panel: (points, problems)}``: the open darts (those not in ``closing``) of a
+    left or right panel whose mirror panel opens none at the mirror image of its point
+    (within DART_MIRROR_TOLERANCE of the garment's diagonal): a pair of pieces cut as
+    mirror images must have the same darts (pants_1004_001's backs: one dart opened on
+    the left, none on the right, and the pair no longer mirrored each other)."""
+    from garment_studio.segment.features import garment_frame
+
+    V = garment.vertices * garment.mm_per_unit
+    right = garment_frame(garment)[0]
+    centre = 0.5 * (V.min(axis=0) + V.max(axis=0))
+    tolerance = DART_MIRROR_TOLERANCE * float(np.linalg.norm(np.ptp(V, axis=0)))
+
+    def points(p):
+        shut = closing.get(p.name, (set(), []))[0]
+        return [int(a.verts[-1]) for a, _ in _dart_pairs(p) if int(a.verts[-1]) not in shut]
+
+    out = {}
+    for name, p in panels.items():
+        other = panels.get(_mirror_label(name) or "")
+        if other is None:
+            continue
+        mine = points(p)
+        theirs = other.V3[points(other)]
+        for v in mine:
+            x = p.V3[v] - centre
+            mirrored = centre + x - 2.0 * (x @ right) * right
+            if not len(theirs) or np.linalg.norm(theirs - mirrored, axis=1).min() > tolerance:
+                shut, why = out.setdefault(name, (set(), []))
+                shut.add(v)
+                why.append(
+                    f"panel {name!r}: a dart opens here but not at its mirror image on {other.name!r}; "
+                    "it is closed so the two pieces stay mirror images"
+                )
+    return out
 
 
 def _seg_lookup(system: System):
@@ -794,6 +854,11 @@ def _build_pairs(system: System) -> None:
             )
             continue
         (ia, sa), (ib, sb) = lookup[pair.a], lookup[pair.b]
+        if sa.split or sb.split:
+            system.problems.append(
+                f"symmetry pair {pair.a} / {pair.b}: a dart's mouth cuts one of the segments in two; not enforced"
+            )
+            continue
         if ia == ib and not pair.inner:
             continue
         # A reflection turns a counter-clockwise outline clockwise, so a mirrored
@@ -1471,8 +1536,10 @@ def _seam_length_rows(
             free.add(key)
             why = system.cache.get("seam_decision_notes", {}).get(key)
             notes.append(why or f"seam {name}: left free by the solve this one starts from")
-        elif decided is None and (
-            lb <= 0 or (abs(la / lb / e["ease"] - 1.0) > MAX_EASE and abs(la - e["ease"] * lb) > SEAM_FREE_MM)
+        elif (
+            decided is None
+            and not e["a"][1].dart  # a dart's legs are sewn to each other: never gathered
+            and (lb <= 0 or (abs(la / lb / e["ease"] - 1.0) > MAX_EASE and abs(la - e["ease"] * lb) > SEAM_FREE_MM))
         ):
             free.add(key)
             # The flattening already makes the sides differ far more than the template's

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from garment_studio.flatten.darts import angle_deficit, cut_open, dart_line, open_darts
+from garment_studio.flatten.darts import angle_deficit, cut_open, dart_line, free_dart_lines, open_darts
 from garment_studio.mesh.topology import boundary_loops
 
 DART = np.deg2rad(20.0)
@@ -68,20 +68,50 @@ def test_the_cut_cone_flattens_with_the_darts_wedge():
 
     V, F = _cone()
     outline, segments = _rim_segments(F)
-    F2, copied, segments, legs, missing = open_darts(V, F, segments, [(int(outline[0]), ("in", "out"), 200.0)])
-    assert not missing and len(legs) == 1
-    (first, a), (second, b) = legs[0]
+    cut = open_darts(V, F, segments, [(int(outline[0]), ("in", "out"), 200.0)], find_more=False)
+    assert not cut.missing and len(cut.darts) == 1 and cut.points == [0]
+    (first, a), (second, b) = cut.darts[0]
     assert (first, second) == ("in", "out")
-    V2 = np.vstack([V, V[copied]])
+    V2 = np.vstack([V, V[cut.copied]])
     # One outline through both legs: before -> into the point -> back out -> after.
-    loop = boundary_loops(F2)
+    loop = boundary_loops(cut.faces)
     assert len(loop) == 1 and len(loop[0]) == len(outline) + 2 * 12
-    assert segments["before"][-1] == a[0] and a[-1] == b[0] == 0 and b[-1] == segments["after"][0]
+    assert cut.segments["before"][-1] == a[0] and a[-1] == b[0] == 0 and b[-1] == cut.segments["after"][0]
     assert np.array_equal(V2[a], V2[b[::-1]])  # the two legs are the same line in 3D
     # The development of a cone is a sector: conformal flattening opens exactly the dart.
     fixed = np.array([1, 1 + 6 * 48 + 24])
-    uv, _ = igl.lscm(V2, F2, fixed, (V2[fixed] - V2[0])[:, :2])
+    uv, _ = igl.lscm(V2, cut.faces, fixed, (V2[fixed] - V2[0])[:, :2])
     assert _opening_deg(uv, a, b) == pytest.approx(20.0, abs=1.0)
+
+
+def test_a_dart_the_template_does_not_name_is_found_and_cuts_its_segment_in_two():
+    import igl
+
+    V, F = _cone()
+    lines = free_dart_lines(V, F, boundary_loops(F)[0])
+    assert len(lines) == 1 and lines[0][-1] == 0  # one dart (every radial line would do), ending at the point
+    # The rim in two segments, the dart's mouth inside the first.
+    outline, _ = _rim_segments(F, mouth=int(lines[0][0]))
+    outline = np.roll(outline, 10)
+    segments = {"rim": outline[:21], "rest": np.append(outline[20:], outline[0])}
+    cut = open_darts(V, F, segments, [])
+    assert len(cut.darts) == 1 and cut.points == [0]
+    (first, a), (second, b) = cut.darts[0]
+    assert (first, second) == ("dart1.1", "dart1.2")
+    # The rim is cut at the mouth: its first part ends on one copy, the second starts on the other.
+    assert list(cut.segments) == ["rim", "rim.2", "rest"] and cut.parents == {"rim.2": "rim"}
+    assert cut.segments["rim"][-1] == a[0] and b[-1] == cut.segments["rim.2"][0]
+    V2 = np.vstack([V, V[cut.copied]])
+    fixed = np.array([1, 1 + 6 * 48 + 24])
+    uv, _ = igl.lscm(V2, cut.faces, fixed, (V2[fixed] - V2[0])[:, :2])
+    assert _opening_deg(uv, a, b) == pytest.approx(20.0, abs=1.0)
+    # A point that is to stay closed is not opened.
+    assert open_darts(V, F, segments, [], closed={0}).darts == []
+    # An outline of one segment runs from one copy of the mouth round to the other.
+    loop, _ = _rim_segments(F, mouth=int(lines[0][0]))
+    whole = open_darts(V, F, {"rim": np.append(loop, loop[0])}, [])
+    (_, a), (_, b) = whole.darts[0]
+    assert list(whole.segments) == ["rim"] and whole.segments["rim"][0] == b[-1] and whole.segments["rim"][-1] == a[0]
 
 
 def test_every_face_at_the_cut_keeps_to_one_side_of_it():
@@ -94,6 +124,21 @@ def test_every_face_at_the_cut_keeps_to_one_side_of_it():
     uses_line = np.isin(F2, line[:-1]).any(axis=1)
     assert uses_copy.any() and uses_line.any()
     assert not np.any(np.isin(F2, copies).any(axis=1) & np.isin(F2, line[:-1]).any(axis=1))
+
+
+def test_a_dart_whose_legs_cross_has_a_negative_opening():
+    from garment_studio.flatten.solver import _dart_opening, _segment_data
+
+    # A dart in a piece's top edge, the piece below: the outline runs counter-clockwise,
+    # right to left along the top, so into the point from the right-hand mouth and out
+    # to the left-hand one.
+    V3 = np.zeros((3, 3))
+    first = _segment_data(V3, "in", "straight", [0, 2])
+    second = _segment_data(V3, "out", "straight", [2, 1])
+    open_ = np.array([[10.0, 100.0], [-10.0, 100.0], [0.0, 0.0]])
+    crossed = open_[[1, 0, 2]]
+    assert np.degrees(_dart_opening(open_, first, second)) == pytest.approx(11.4, abs=0.1)
+    assert np.degrees(_dart_opening(crossed, first, second)) == pytest.approx(-11.4, abs=0.1)
 
 
 # ------------------------------------------------------------------ the corpus
@@ -163,8 +208,17 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
                 assert on_dart[p.vmap[s.verts[1:-1]]].all(), f"{cg.name} {p.name} {s.name} is off the true dart"
         for piece in darted:
             assert not metrics[piece]["self_intersects"] and metrics[piece]["flipped"] == 0
+            # Its legs are sewn to each other: straight and equally long.
+            for a, b in (d[1] for d in pattern.darts if d[0] == piece):
+                la, lb = metrics[piece]["segments"][a], metrics[piece]["segments"][b]
+                assert abs(la["length_mm"] - lb["length_mm"]) < 1.0, f"{cg.name} {piece} {a}"
+                assert max(la["straightness_mm"], lb["straightness_mm"]) < 0.5, f"{cg.name} {piece} {a}"
+            # Left and right pieces keep the same darts.
+            mirror = piece.replace("left", "right") if "left" in piece else piece.replace("right", "left")
+            if mirror in metrics:
+                assert sum(d[0] == mirror for d in pattern.darts) == sum(d[0] == piece for d in pattern.darts)
         with_darts += [rms[True][k] for k in darted]
         without += [rms[False][k] for k in darted]
     assert opened_any > 0 and closed_any > 0
-    # Nearer the true patterns on the whole (pants_1004_001's left back: 2.12 -> 2.21 mm).
+    # Nearer the true patterns on the whole.
     assert np.mean(with_darts) < 0.9 * np.mean(without)
