@@ -139,7 +139,7 @@ def _best(fn, repeat, cpu: list | None = None):
 
 def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False) -> dict:
     """Timings and metrics of one corpus garment."""
-    from garment_studio.flatten.solver import Toggles, Weights, prepare, run
+    from garment_studio.flatten.solver import Toggles, Weights, _dart_pairs, prepare, run
 
     garment = cg.load()
     truth = cg.pattern_corners_cm()
@@ -170,6 +170,24 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
         entry[1] += 1
     # Which seams the constrained solve held (the warm re-solve above keeps its decision).
     seams = [len(system.cache.get("held_seams") or []), len(system.seam_pairs)]
+    # The darts opened (flatten.darts), and what the same solve with them welded gives.
+    legs = {p.name: [a.name for a, _ in _dart_pairs(p)] for p in system.panels if _dart_pairs(p)}
+    darts = {
+        "open": sum(len(v) for v in legs.values()),
+        "free": sum(n.startswith("dart") for v in legs.values() for n in v),
+        "closes_up": sum("closes up when flattened" in m for m in system.problems),
+        "mirror": sum("so the two pieces stay mirror images" in m for m in system.problems),
+        "pieces": {},
+    }
+    if legs:
+        welded_system = prepare(garment, match, open_darts=False)
+        welded = _metrics(welded_system, run(welded_system, Weights(), on), truth, on)["pieces"]
+        ours = rows["ours, constraints on"][1]["pieces"]
+        darts["pieces"] = {
+            k: (ours[k]["truth"]["rms_mm"], welded[k]["truth"]["rms_mm"], ours[k]["D"], welded[k]["D"])
+            for k in legs
+            if k in welded and "truth" in ours[k] and "truth" in welded[k]
+        }
     return {
         "name": cg.name,
         "faces": garment.n_faces,
@@ -184,6 +202,7 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
         "cpu_warm": cpu[1],
         "rows": rows,
         "darts": {d.panel for d in getattr(match, "darts", ())},
+        "opened_darts": darts,
         "problems": list(system.problems)
         + list(system.cache.get("fit_problems", []))
         + list(system.cache.get("sym_problems", []))
@@ -477,8 +496,8 @@ def run(args) -> int:
         )
     out += [
         "",
-        "Prepare includes seam truing and, on panels with a template dart, the dart check (flatten.darts: the "
-        "panels cut open along their darts and flattened once without constraints).",
+        "Prepare includes seam truing, the dart search (flatten.darts) and, where darts are found, one "
+        "flattening of the darted panels without constraints (the darts that close up there stay welded).",
     ]
     out += ["", "## Quality on the timed garments", ""] + _table(timed)
     for r in timed:
@@ -527,6 +546,17 @@ def run(args) -> int:
                 f"mean rms {np.mean([p['ours'] for p in group]):.2f} mm ({100 * np.mean([p['ours_share'] for p in group]):.2f} % of diagonal) "
                 f"vs ARAP {np.mean([p['arap'] for p in group]):.2f} mm ({100 * np.mean([p['arap_share'] for p in group]):.2f} %); "
                 f"ours without constraints {np.mean([p['off'] for p in group]):.2f} mm"
+            )
+        opened = [r["opened_darts"] for r in rows]
+        pieces = [v for d in opened for v in d["pieces"].values()]
+        if pieces:
+            rms, rms_welded, D, D_welded = np.mean(pieces, axis=0)
+            out.append(
+                f"- darts opened: {sum(d['open'] for d in opened)} ({sum(d['free'] for d in opened)} not named by the "
+                f"template) on {len(pieces)} pieces of {sum(bool(d['pieces']) for d in opened)} garments; closed again: "
+                f"{sum(d['closes_up'] for d in opened)} that close up when flattened, {sum(d['mirror'] for d in opened)} "
+                f"whose mirror image does not open; those pieces: mean rms {rms:.2f} mm against {rms_welded:.2f} mm "
+                f"with every dart welded ({sum(a < b for a, b, _, _ in pieces)} nearer), D {D:.4f} against {D_welded:.4f}"
             )
         straight = np.sum([r["held"]["straight"] for r in rows], axis=0)
         curve = np.sum([r["held"]["curve"] for r in rows], axis=0)
