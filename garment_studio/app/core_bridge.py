@@ -640,7 +640,7 @@ def _system_outlines(system, seg: Segmentation) -> dict[str, PanelOutline]:
                 (
                     s.name,
                     np.asarray(s.verts, dtype=np.int64),
-                    None if s.dart else s.name.split(".")[0] if s.split else s.name,
+                    s.parent,
                 )
                 for s in p.segments
             )

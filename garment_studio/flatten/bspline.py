@@ -141,7 +141,12 @@ def fit_clamped(points: np.ndarray, t: np.ndarray, knots: np.ndarray, smooth: fl
     scale = np.trace(inner.T @ inner) / max(np.trace(G), 1e-12)
     A = inner.T @ inner + smooth * scale * G
     b = inner.T @ rhs - smooth * scale * (G2[1:-1][:, [0, -1]] @ P[[0, -1]])
-    P[1:-1] = np.linalg.solve(A, b)
+    try:
+        P[1:-1] = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        # Points that do not pin every control point down (a run that doubles back on
+        # itself, repeated points): the least-squares fit of smallest norm.
+        P[1:-1] = np.linalg.lstsq(A, b, rcond=None)[0]
     return P
 
 

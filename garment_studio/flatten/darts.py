@@ -345,7 +345,7 @@ class PanelCut:
 
 
 def open_darts(
-    V3: np.ndarray, faces: np.ndarray, segment_ids: dict, darts: list, closed=(), find_more=True
+    V3: np.ndarray, faces: np.ndarray, segment_ids: dict, darts: list, only=None, find_more=True
 ) -> PanelCut:
     """A panel's mesh cut open along its darts' lines.
 
@@ -356,8 +356,8 @@ def open_darts(
     outline order and its length scaled to the panel.  With ``find_more`` the
     darts the template does not name are looked for too (:func:`free_dart_lines`);
     their legs are named ``dartN.1`` and ``dartN.2``, and a segment whose inside
-    such a dart's mouth falls on is cut in two there.  Darts whose point is in
-    ``closed`` (local ids) stay welded.  The corners at a template dart's mouth
+    such a dart's mouth falls on is cut in two there.  With ``only`` (local ids),
+    only the darts ending at those points open: the others stay welded.  The corners at a template dart's mouth
     move to the mesh's mouth vertex; every segment ends on the copy of the mouth on
     its side.
     """
@@ -365,7 +365,7 @@ def open_darts(
 
     F = np.asarray(faces, dtype=np.int64)
     n = len(V3)
-    closed = set(int(v) for v in closed)
+    only = None if only is None else {int(v) for v in only}
     segments = {k: np.asarray(v, dtype=np.int64) for k, v in segment_ids.items()}
     source = np.arange(n)  # the local vertex every vertex of the cut mesh copies
     cut = PanelCut(F, source[n:], segments, {}, [], [], [])
@@ -413,17 +413,17 @@ def open_darts(
         moved = None if line is None else _move_corner(cut.segments[around[0]], cut.segments[around[1]], int(line[0]))
         if moved is None or min(len(moved[0]), len(moved[1])) < 2:
             cut.missing.append(tuple(names))
-        elif int(line[-1]) not in closed:
+        elif only is None or int(line[-1]) in only:
             kept = cut.segments[around[0]], cut.segments[around[1]]
             cut.segments[around[0]], cut.segments[around[1]] = moved
             if not open_line(line, around[0], around[1], names):
                 cut.segments[around[0]], cut.segments[around[1]] = kept
                 cut.missing.append(tuple(names))
     if find_more:
-        taken = closed | set(cut.points)
+        taken = set(cut.points)
         found = 0
         for line in free_dart_lines(V3[source], F, boundary_loops(F)[0], skip=taken):
-            if int(line[-1]) in taken:
+            if int(line[-1]) in taken or (only is not None and int(line[-1]) not in only):
                 continue
             mouth = int(line[0])
             around = ending(mouth)

@@ -61,7 +61,7 @@ toggle setting) serves every iteration; only right-hand sides change.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -336,6 +336,7 @@ class SegmentData:
     direction: np.ndarray | None = None  # (2,) template chord in its pattern frame, grain +y
     dart: bool = False  # a leg of a dart opened by flatten.darts (its partner is the other leg)
     split: bool = False  # a part of a template segment cut in two at a dart's mouth
+    parent: str | None = None  # the pattern graph's segment this is (a part of); None for a dart's leg
 
 
 @dataclass(eq=False)
@@ -555,18 +556,22 @@ def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = Tru
             closed |= points
             whys += why
         for name, (closed, why) in closing.items():
-            built[name] = _panel(garment, name, match.panels[name], face_labels, match, mean_area, True, closed)
+            # Only the darts judged open: a panel cut again without the others could
+            # offer new lines, which nothing would judge (remeshed pants_2001_001).
+            kept = {int(a.verts[-1]) for a, _ in _dart_pairs(built[name][0])} - closed
+            built[name] = _panel(garment, name, match.panels[name], face_labels, match, mean_area, True, kept)
             built[name][1].extend(why)
     panels = [b[0] for b in built.values() if b[0] is not None]
+    _split_partners(panels)
     system = _system(garment, match, panels, problems + [m for b in built.values() for m in b[1]], mean_area)
     system.cache["truing"] = truing
     return system
 
 
-def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, closed=()):
+def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, only=None):
     """One panel of :func:`prepare`: ``(PanelData or None, problems)``, its darts cut
-    open (flatten.darts) unless ``open_darts`` is False, but those whose point is in
-    ``closed`` (local vertex ids)."""
+    open (flatten.darts) unless ``open_darts`` is False; with ``only`` (local vertex
+    ids), only the darts ending at those points."""
     from garment_studio.mesh.topology import boundary_loops, classify_panel, submesh
 
     mm = garment.mm_per_unit
@@ -603,7 +608,7 @@ def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, cl
             for (label, _), d in (getattr(match, "extra", None) or {}).get("dart_mouths", {}).items()
             if label == name and d["vertex"] in local
         ]
-        cut = cut_darts(V3, F, seg_ids, darts, closed=closed)
+        cut = cut_darts(V3, F, seg_ids, darts, only=only)
         F, seg_ids, legs, parents = cut.faces, cut.segments, cut.darts, cut.parents
         V3, vmap = np.vstack([V3, V3[cut.copied]]), np.concatenate([vmap, vmap[cut.copied]])
         for a, b in cut.missing:
@@ -643,6 +648,7 @@ def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, cl
                 # whose direction and symmetry partners are the whole one's.
                 direction=None if s.name in parents.values() else _unit2(getattr(s, "direction", None)),
                 split=s.name in parents.values(),
+                parent=s.name,
             )
         )
         # An opened dart follows the segment before its mouth: two straight legs
@@ -762,7 +768,6 @@ def _darts_that_close(garment, match, panels: list, mean_area: float) -> dict:
     may even cross) is one the drape has stretched the cloth over, and a wedge
     there makes a piece that cannot be cut.
     """
-    from dataclasses import replace
 
     darted = [p for p in panels if _dart_pairs(p)]
     if not darted:
@@ -781,6 +786,64 @@ def _darts_that_close(garment, match, panels: list, mean_area: float) -> dict:
                     f"{np.degrees(opening):.1f} degrees: the drape stretches the cloth over it); the piece has no dart there"
                 )
     return out
+
+
+def _split_partners(panels: list) -> None:
+    """Cut the partner of every sewn segment that darts' mouths cut in parts at the same
+    places, so each part is sewn to one part (a seam stitched once, its notches matched)."""
+    by_name = {p.name: p for p in panels}
+    for p in panels:
+        groups: dict[str, list] = {}
+        for seg in p.segments:
+            if seg.split and seg.partner:
+                groups.setdefault(seg.parent, []).append(seg)
+        for mine in groups.values():
+            partner = mine[0].partner
+            if len(mine) < 2 or any(seg.partner != partner for seg in mine) or partner[0] not in by_name:
+                continue
+            q = by_name[partner[0]]
+            whole = next((t for t in q.segments if t.name == partner[1] and not t.split), None)
+            if whole is None:
+                continue
+            # The mouths' garment vertices, inside the partner.
+            mouths = set(p.vmap[[seg.verts[-1] for seg in mine[:-1]]].tolist())
+            cuts = [k + 1 for k, g in enumerate(q.vmap[whole.verts[1:-1]].tolist()) if g in mouths]
+            if len(cuts) != len(mine) - 1:
+                continue
+            taken = {t.name for t in q.segments}
+            bounds = [0, *cuts, len(whole.verts) - 1]
+            parts = []
+            for j, (a, b) in enumerate(zip(bounds, bounds[1:])):
+                name = whole.name
+                if j:
+                    n = 2
+                    while f"{whole.name}.{n}" in taken:
+                        n += 1
+                    name = f"{whole.name}.{n}"
+                    taken.add(name)
+                verts = whole.verts[a : b + 1]
+                curve = whole.kind == "curve" and len(verts) >= 4
+                parts.append(
+                    _segment_data(
+                        q.V3,
+                        name,
+                        "curve" if curve else "straight",
+                        verts,
+                        n_control=min(whole.n_control, max(4, len(verts) - 1)) if curve else 0,
+                        open_edge=whole.open_edge,
+                        reversed_partner=whole.reversed_partner,
+                        ease=whole.ease,
+                        split=True,
+                        parent=whole.name,
+                    )
+                )
+            # Each part of one side is sewn to the part of the other it shares vertices with.
+            for seg in mine:
+                ours = set(p.vmap[seg.verts].tolist())
+                theirs = max(parts, key=lambda t: len(ours & set(q.vmap[t.verts].tolist())))
+                seg.partner, theirs.partner = (q.name, theirs.name), (p.name, seg.name)
+            i = q.segments.index(whole)
+            q.segments[i : i + 1] = parts
 
 
 def _mirror_label(name: str) -> str | None:

@@ -500,17 +500,14 @@ def test_straighten_bent_holds_every_straight_segment_on_its_line():
     assert set(_free_straight(system)) < free
     assert _within_stretch_guard(system, warm)
     # ... and frees nothing the default holds, on every t-shirt (a panel stretched by
-    # the bent lines of the panel sewn to it gets those released, not its own), but on
-    # panels with an open dart: tshirt_101_001's right back (its waist dart open, its hem
-    # cut in two at the dart) loses two guarded lines (D 0.0096 -> 0.0146 with them held).
+    # the bent lines of the panel sewn to it gets those released, not its own).
     for cg in iter_corpus(category="tshirt"):
         g = cg.load()
         system = prepare(g, extract_psg(g))
         default = run(system)
         free = set(_free_straight(system))
         warm = run(system, toggles=Toggles(bent=True), start=default)
-        darted = {p.name for p in system.panels if any(s.dart for s in p.segments)}
-        assert {k for k in set(_free_straight(system)) - free if k[0] not in darted} == set(), cg.name
+        assert set(_free_straight(system)) <= free, cg.name
         assert _within_stretch_guard(system, warm), cg.name
 
 

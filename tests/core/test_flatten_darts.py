@@ -105,8 +105,8 @@ def test_a_dart_the_template_does_not_name_is_found_and_cuts_its_segment_in_two(
     fixed = np.array([1, 1 + 6 * 48 + 24])
     uv, _ = igl.lscm(V2, cut.faces, fixed, (V2[fixed] - V2[0])[:, :2])
     assert _opening_deg(uv, a, b) == pytest.approx(20.0, abs=1.0)
-    # A point that is to stay closed is not opened.
-    assert open_darts(V, F, segments, [], closed={0}).darts == []
+    # Only the darts ending at the points given open.
+    assert open_darts(V, F, segments, [], only=set()).darts == []
     # An outline of one segment runs from one copy of the mouth round to the other.
     loop, _ = _rim_segments(F, mouth=int(lines[0][0]))
     whole = open_darts(V, F, {"rim": np.append(loop, loop[0])}, [])
@@ -155,7 +155,7 @@ def _true_dart_vertices(cg, garment):
 
 
 def _darted_corpus(limit: int):
-    """The smallest corpus garments (true labels) whose template and true pattern both have darts."""
+    """The smallest corpus garments (true labels) whose true pattern has darts."""
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
     from garment_studio.pattern.labels import canonical_label
     from garment_studio.pattern.psg import extract_psg
@@ -169,24 +169,24 @@ def _darted_corpus(limit: int):
             continue
         g = cg.load()
         g = g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names))
-        match = extract_psg(g)
-        if match.extra["dart_mouths"]:
-            out.append((cg, g, match))
+        out.append((cg, g, extract_psg(g)))
         if len(out) == limit:
             break
     if not out:
-        pytest.skip("no corpus garment with darts in its template and its pattern")
+        pytest.skip("no corpus garment with darts in its pattern")
     return out
 
 
 def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their_patterns():
+    from garment_studio.export.adapter import pieces_from_pattern
+    from garment_studio.export.garmentcode import check_spec, spec_from_pieces
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
     from garment_studio.flatten.solver import Toggles, Weights, _dart_opening, _dart_pairs, prepare, run
 
-    opened_any = closed_any = 0
+    opened_any = closed_any = free_any = 0
     with_darts, without = [], []
-    for cg, g, match in _darted_corpus(4):
+    for cg, g, match in _darted_corpus(5):
         on_dart = _true_dart_vertices(cg, g)
         rms = {}
         for open_darts_ in (False, True):
@@ -197,7 +197,10 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
             rms[open_darts_] = {k: m["truth"]["rms_mm"] for k, m in metrics.items()}
         darted = {piece for piece, _ in pattern.darts}
         opened_any += len(pattern.darts)
-        closed_any += sum("closes up when flattened" in m for m in system.problems)
+        closed_any += sum("closes up when flattened" in m or "stay mirror images" in m for m in system.problems)
+        free_any += sum(a.startswith("dart") for _, (a, _) in pattern.darts)
+        # Sewn segments cut at a dart's mouth are sewn part to part: a valid GarmentCode pattern.
+        assert check_spec(spec_from_pieces(pieces_from_pattern(pattern))) == [], cg.name
         for p in system.panels:
             X = step.uv[p.offset : p.offset + p.n]
             # A dart stays open only where its wedge opens: the others are closed again.
@@ -219,6 +222,34 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
                 assert sum(d[0] == mirror for d in pattern.darts) == sum(d[0] == piece for d in pattern.darts)
         with_darts += [rms[True][k] for k in darted]
         without += [rms[False][k] for k in darted]
-    assert opened_any > 0 and closed_any > 0
+    assert opened_any > 0 and closed_any > 0 and free_any > 0
     # Nearer the true patterns on the whole.
     assert np.mean(with_darts) < 0.9 * np.mean(without)
+
+
+def test_no_dart_opens_on_remeshed_garments_that_have_none():
+    """An isotropic remesh offers straight lines of edges anywhere (its lattice); without
+    a cone point at their end they are not darts (skirt_1003_001 and dress_1003_001
+    opened 1 and 2 such darts before the concentration rules)."""
+    pytest.importorskip("gpytoolbox")
+    from garment_studio.flatten.solver import _dart_pairs, prepare
+    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.psg import extract_psg
+    from garment_studio.segment.remesh import isotropic_remesh
+
+    if not default_corpus_root().is_dir():
+        pytest.skip("../shared/data/garmentcode is not present")
+    checked = 0
+    for cg in sorted(iter_corpus(default_corpus_root()), key=lambda c: c.mesh_path.stat().st_size):
+        stitches = cg.specification()["pattern"].get("stitches", [])
+        if any(s[0]["panel"] == s[1]["panel"] for s in stitches):
+            continue
+        g = cg.load()
+        g = isotropic_remesh(g.with_labels(g.labels, tuple(canonical_label(n, warn=False) for n in g.label_names)))
+        system = prepare(g, extract_psg(g))
+        assert [p.name for p in system.panels if _dart_pairs(p)] == [], cg.name
+        checked += 1
+        if checked == 6:
+            break
+    assert checked

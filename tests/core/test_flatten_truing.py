@@ -336,3 +336,16 @@ def test_the_flatten_command_writes_the_trued_garment_so_its_obj_reproduces_the_
             tri = np.arange(3 * len(faces)).reshape(-1, 3)
             D = stretch_D(out.vertices[out.faces[faces]].reshape(-1, 3), tri, uv)
             assert abs(D - report["pieces"][name]["D"]) < 1e-6, name  # recomputed from the OBJ alone
+
+
+def test_a_spline_fit_the_points_cannot_pin_down_still_gives_finite_control_points():
+    """A run whose points leave control points undetermined (model labels on
+    skirt_1004_001 gave one: numpy raised 'Singular matrix' in truing)."""
+    from garment_studio.flatten import bspline
+
+    points = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [10.0, 0.0], [10.0, 0.0]])
+    t = np.array([0.0, 0.0, 0.0, 1.0, 1.0])
+    knots = bspline.clamped_knots(np.linspace(0.0, 1.0, 8)[1:-1])
+    P = bspline.fit_clamped(points, t, knots, smooth=0.0)
+    assert np.all(np.isfinite(P))
+    assert np.allclose(P[0], points[0]) and np.allclose(P[-1], points[-1])
