@@ -324,7 +324,8 @@ def _insert_after(d: dict, key, new_key, value) -> dict:
     return out
 
 
-def _unique_name(name: str, taken) -> str:
+def unique_part_name(name: str, taken) -> str:
+    """``name.2`` (or the first ``name.k`` not in ``taken``): a part of segment ``name``."""
     k = 2
     while f"{name}.{k}" in taken:
         k += 1
@@ -357,9 +358,9 @@ def open_darts(
     darts the template does not name are looked for too (:func:`free_dart_lines`);
     their legs are named ``dartN.1`` and ``dartN.2``, and a segment whose inside
     such a dart's mouth falls on is cut in two there.  With ``only`` (local ids),
-    only the darts ending at those points open: the others stay welded.  The corners at a template dart's mouth
-    move to the mesh's mouth vertex; every segment ends on the copy of the mouth on
-    its side.
+    only the darts ending at those points open: the others stay welded.  The
+    corners at a template dart's mouth move to the mesh's mouth vertex; every
+    segment ends on the copy of the mouth on its side.
     """
     from garment_studio.mesh.topology import boundary_loops
 
@@ -435,7 +436,7 @@ def open_darts(
                 name = inside[0]
                 ids = cut.segments[name]
                 k = int(np.flatnonzero(ids == mouth)[0])
-                second = _unique_name(cut.parents.get(name, name), cut.segments)
+                second = unique_part_name(cut.parents.get(name, name), cut.segments)
                 cut.segments[name] = ids[: k + 1]
                 cut.segments = _insert_after(cut.segments, name, second, ids[k:])
                 cut.parents[second] = cut.parents.get(name, name)

@@ -791,6 +791,8 @@ def _darts_that_close(garment, match, panels: list, mean_area: float) -> dict:
 def _split_partners(panels: list) -> None:
     """Cut the partner of every sewn segment that darts' mouths cut in parts at the same
     places, so each part is sewn to one part (a seam stitched once, its notches matched)."""
+    from garment_studio.flatten.darts import unique_part_name
+
     by_name = {p.name: p for p in panels}
     for p in panels:
         groups: dict[str, list] = {}
@@ -814,13 +816,8 @@ def _split_partners(panels: list) -> None:
             bounds = [0, *cuts, len(whole.verts) - 1]
             parts = []
             for j, (a, b) in enumerate(zip(bounds, bounds[1:])):
-                name = whole.name
-                if j:
-                    n = 2
-                    while f"{whole.name}.{n}" in taken:
-                        n += 1
-                    name = f"{whole.name}.{n}"
-                    taken.add(name)
+                name = unique_part_name(whole.name, taken) if j else whole.name
+                taken.add(name)
                 verts = whole.verts[a : b + 1]
                 curve = whole.kind == "curve" and len(verts) >= 4
                 parts.append(
