@@ -50,7 +50,9 @@ class ProjectState:
     settings: FlattenSettings = field(default_factory=FlattenSettings)
     uvs: dict[str, np.ndarray] = field(default_factory=dict)
     n_faces: int | None = None
-    # Per flattened panel: (vertex_map (k,), faces (f, 3), face_map (f,), loops) as the solver built it.
+    # Per flattened panel: (vertex_map (k,), faces (f, 3), face_map (f,), loops, segments) as
+    # the solver built it; segments: ((name, local ids, pattern-graph segment or None), ...),
+    # () in projects written before darts were opened.
     panels: dict[str, tuple] = field(default_factory=dict)
     # 2D edits: segment edits in order (see flatten.edits.apply_edit) and dragged corners
     # {(PSG panel, garment vertex): (u, v) mm}.
@@ -91,7 +93,12 @@ def save_project(path, state: ProjectState) -> None:
     for i, name in enumerate(sorted(state.uvs)):
         arrays[f"uv_{i}"] = np.asarray(state.uvs[name], dtype=np.float64)
         if name in state.panels:
-            vmap, faces, fmap, loops = state.panels[name]
+            vmap, faces, fmap, loops, *rest = state.panels[name]
+            segments = rest[0] if rest else ()
+            if segments:
+                meta.setdefault("panel_segments", {})[name] = [[str(n), parent] for n, _, parent in segments]
+                arrays[f"segs_{i}"] = np.concatenate([np.asarray(ids, dtype=np.int64) for _, ids, _ in segments])
+                arrays[f"segsizes_{i}"] = np.array([len(ids) for _, ids, _ in segments], dtype=np.int64)
             arrays[f"vmap_{i}"] = np.asarray(vmap, dtype=np.int64)
             arrays[f"faces_{i}"] = np.asarray(faces, dtype=np.int64)
             arrays[f"fmap_{i}"] = np.asarray(fmap, dtype=np.int64)
@@ -147,7 +154,16 @@ def load_project(path) -> ProjectState:
         if f"vmap_{i}" in arrays:
             cuts = np.cumsum(arrays[f"loopsizes_{i}"])[:-1]
             loops = tuple(np.split(arrays[f"loops_{i}"], cuts)) if len(arrays[f"loopsizes_{i}"]) else ()
-            geometry[name] = (arrays[f"vmap_{i}"], arrays[f"faces_{i}"], arrays[f"fmap_{i}"], loops)
+            segments = ()
+            names = (meta.get("panel_segments") or {}).get(name)
+            if names and f"segs_{i}" in arrays:
+                ids = np.split(arrays[f"segs_{i}"], np.cumsum(arrays[f"segsizes_{i}"])[:-1])
+                if len(ids) != len(names):
+                    raise ProjectError(f"{path}: the outline segments of panel {name!r} do not match their names")
+                segments = tuple(
+                    (str(n), v, None if parent is None else str(parent)) for (n, parent), v in zip(names, ids)
+                )
+            geometry[name] = (arrays[f"vmap_{i}"], arrays[f"faces_{i}"], arrays[f"fmap_{i}"], loops, segments)
     try:
         settings = FlattenSettings.from_json(meta.get("flatten", {}))
         psg_edits = tuple(pattern_edits.check_edits(meta.get("pattern_edits")))

@@ -525,7 +525,7 @@ class MainWindow(QtWidgets.QMainWindow):
             n_faces=None if s.garment is None else s.garment.n_faces,
             panels={}
             if frame is None or frame.outlines is None
-            else {n: (o.vertex_map, o.faces, o.face_map, o.loops) for n, o in frame.outlines.items()},
+            else {n: (o.vertex_map, o.faces, o.face_map, o.loops, o.segments) for n, o in frame.outlines.items()},
             psg_edits=s.psg_edits,
             pins=dict(s.pins),
             segmentation_notes=() if s.seg is None else s.seg.notes,
@@ -890,9 +890,11 @@ class MainWindow(QtWidgets.QMainWindow):
             saved, geometry = self._restore_uvs
             seg = self.session.seg
             restored = dict(outlines)
-            for name, (vmap, faces, fmap, loops) in geometry.items():
+            for name, (vmap, faces, fmap, loops, segments) in geometry.items():
                 if seg is not None and name in seg.names:
-                    restored[name] = core.PanelOutline(name, seg.names.index(name), vmap, faces, fmap, tuple(loops))
+                    restored[name] = core.PanelOutline(
+                        name, seg.names.index(name), vmap, faces, fmap, tuple(loops), segments
+                    )
             uvs = {n: uv for n, uv in saved.items() if n in restored and len(uv) == len(restored[n].vertex_map)}
             outlines = {n: restored[n] for n in uvs}
             self._restore_uvs = None

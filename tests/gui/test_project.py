@@ -22,7 +22,15 @@ def test_round_trip_keeps_labels_uvs_and_geometry(tmp_path):
         labels=labels,
         label_names=("a", "b"),
         uvs={"a": np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.5]])},
-        panels={"a": (np.array([3, 4, 5]), np.array([[0, 1, 2]]), np.array([7]), loops)},
+        panels={
+            "a": (
+                np.array([3, 4, 5]),
+                np.array([[0, 1, 2]]),
+                np.array([7]),
+                loops,
+                (("e0", np.array([0, 1]), "e0"), ("dart1.1", np.array([1, 2]), None), ("e0.2", np.array([2, 0]), "e0")),
+            )
+        },
         n_faces=4,
     )
     path = tmp_path / "p.gsproj"
@@ -31,10 +39,16 @@ def test_round_trip_keeps_labels_uvs_and_geometry(tmp_path):
     assert back.mesh_path == str(MESH.resolve()) and back.n_faces == 4 and back.label_names == ("a", "b")
     np.testing.assert_array_equal(back.labels, labels)
     np.testing.assert_array_equal(back.uvs["a"], state.uvs["a"])
-    vmap, faces, fmap, back_loops = back.panels["a"]
+    vmap, faces, fmap, back_loops, segments = back.panels["a"]
     np.testing.assert_array_equal(vmap, [3, 4, 5])
     np.testing.assert_array_equal(fmap, [7])
     assert [lp.tolist() for lp in back_loops] == [[0, 1, 2]]
+    # The flattened piece's own segments (a dart's leg has no pattern-graph segment).
+    assert [(n, ids.tolist(), parent) for n, ids, parent in segments] == [
+        ("e0", [0, 1], "e0"),
+        ("dart1.1", [1, 2], None),
+        ("e0.2", [2, 0], "e0"),
+    ]
 
 
 def _zip(path, meta, npz: bytes = b""):
@@ -119,3 +133,52 @@ def test_segmentation_notes_round_trip_and_bad_notes_are_a_project_error(tmp_pat
     _zip(path, meta, data)
     with pytest.raises(ProjectError, match="segmentation notes"):
         load_project(path)
+
+
+def test_a_reopened_project_draws_the_darts_the_flattening_opened(qapp, qtbot, tmp_path):
+    """The pattern graph has no segments for a dart's legs, and a dart's mouth is one
+    garment vertex with a copy on either side: the canvas draws the flattened piece's
+    own segments, and a project keeps them, so a reopened pattern shows its darts."""
+    from garment_studio.app.canvas import _DartLeg
+    from garment_studio.app.window import MainWindow
+    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+
+    if not default_corpus_root().is_dir():
+        pytest.skip("../shared/data/garmentcode is not present")
+    # The smallest corpus t-shirt whose true pattern has darts (its backs' waist darts open).
+    darted = [
+        cg
+        for cg in iter_corpus(default_corpus_root(), category="tshirt")
+        if any(s[0]["panel"] == s[1]["panel"] for s in cg.specification()["pattern"].get("stitches", []))
+    ]
+    if not darted:
+        pytest.skip("no corpus t-shirt with darts")
+    mesh = min(darted, key=lambda c: c.mesh_path.stat().st_size).mesh_path
+
+    def legs(win):
+        return [
+            seg for items in win.canvas._items.values() for _, _, seg in items["segments"] if isinstance(seg, _DartLeg)
+        ]
+
+    win = MainWindow(interactive=False, autosave=False)
+    try:
+        win.resize(1500, 900)
+        win.show()
+        win.open_path(mesh, ask=False)
+        assert win.wait_idle(240)
+        if win.session.frame is None or not win.session.frame.final:
+            win.run_flatten()
+            assert win.wait_idle(240)
+        drawn = len(legs(win))
+        if not drawn:
+            pytest.skip("the model's labels opened no dart on this garment")
+        path = tmp_path / "darts.gsproj"
+        assert win.save_to(path)
+        with qtbot.waitSignal(win.loaded, timeout=60000):
+            win.open_path(path, ask=False)
+        win.wait_idle(60)
+        assert len(legs(win)) == drawn
+    finally:
+        win.session.mark_clean()
+        win.close()
+        qapp.processEvents()
