@@ -732,7 +732,7 @@ def flatten(
     weights, toggles = _weights_toggles(settings)
     pins = dict(pins or {})
     memo = (frozenset(pins.items()), settings)
-    unknowns, pin_notes = pin_unknowns(system, pins)
+    unknowns, pin_notes = pin_unknowns(system, pins, None if ctx.last_step is None else ctx.last_step.uv)
     known = ctx.steps.get(memo) if warm else None
     if known is not None:
         steps = iter([known])  # these very inputs were solved in this preparation

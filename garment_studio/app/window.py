@@ -962,7 +962,10 @@ class MainWindow(QtWidgets.QMainWindow):
             self.status(f"Flatten {name} before moving its corners")
             return False
         vmap = self.outlines[name].vertex_map
-        local = {int(g): i for i, g in enumerate(vmap)}
+        # A dart's mouth has a copy either side; the corner drawn is the first (see pin_unknowns).
+        local = {}
+        for i, g in enumerate(vmap):
+            local.setdefault(int(g), i)
         corner_uv = {c: frame.uvs[name][local[c]] for c in corners(s.psg, pname) if c in local}
         if int(vertex) not in local:
             return False

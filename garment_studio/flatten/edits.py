@@ -358,22 +358,34 @@ def pins_after_drag(pins: dict, corner_uv: dict, panel: str, vertex: int, target
     return out
 
 
-def pin_unknowns(system, pins: dict) -> tuple[dict, list[str]]:
-    """``{(panel, garment vertex): (u, v)}`` as the solver's ``{unknown: (u, v)}``, and notes on pins that do not apply."""
+def pin_unknowns(system, pins: dict, layout: np.ndarray | None = None) -> tuple[dict, list[str]]:
+    """``{(panel, garment vertex): (u, v)}`` as the solver's ``{unknown: (u, v)}``, and notes on pins that do not apply.
+
+    A vertex on an opened dart's line has a copy on either side (flatten.darts): the
+    pin holds the copy that lies nearest its target in ``layout`` (the last solve's
+    (n_vertices, 2) UVs; without one, the first copy), so a dragged dart mouth moves
+    the corner the user took hold of.
+    """
     out, notes = {}, []
     panels = {p.name: p for p in system.panels}
-    local: dict[str, dict] = {}
+    copies: dict[str, dict] = {}
     for (panel, vertex), uv in pins.items():
         p = panels.get(panel)
         if p is None:
             notes.append(f"pin on panel {panel!r}: the panel is not flattened; ignored")
             continue
-        if panel not in local:
-            local[panel] = {int(g): i for i, g in enumerate(p.vmap)}
-        i = local[panel].get(int(vertex))
-        if i is None:
+        if panel not in copies:
+            copies[panel] = {}
+            for i, g in enumerate(p.vmap):
+                copies[panel].setdefault(int(g), []).append(i)
+        ids = copies[panel].get(int(vertex))
+        if ids is None:
             notes.append(f"pin on panel {panel!r}: vertex {vertex} is not in the panel; ignored")
             continue
+        i = ids[0]
+        if len(ids) > 1 and layout is not None and len(layout) >= p.offset + p.n:
+            here = np.asarray(layout[p.offset + np.asarray(ids)], dtype=np.float64)
+            i = ids[int(np.argmin(np.linalg.norm(here - np.asarray(uv, dtype=np.float64), axis=1)))]
         out[p.offset + i] = (float(uv[0]), float(uv[1]))
     return out, notes
 

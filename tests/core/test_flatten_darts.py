@@ -253,3 +253,28 @@ def test_no_dart_opens_on_remeshed_garments_that_have_none():
         if checked == 6:
             break
     assert checked
+
+
+def test_a_pin_on_a_dart_mouth_holds_the_copy_nearest_its_target():
+    from garment_studio.flatten.edits import pin_unknowns
+    from garment_studio.flatten.solver import Weights, _dart_pairs, prepare, run
+
+    for _, g, match in _darted_corpus(5):
+        system = prepare(g, match)
+        darted = [p for p in system.panels if _dart_pairs(p)]
+        if darted:
+            break
+    else:
+        pytest.skip("no dart opens on the smallest darted corpus garments")
+    p = darted[0]
+    first, second = _dart_pairs(p)[0]
+    a, b = int(first.verts[0]), int(second.verts[-1])  # the mouth's two copies
+    vertex = int(p.vmap[a])
+    assert int(p.vmap[b]) == vertex and a != b
+    uv = run(system, Weights()).uv
+    for copy in (a, b):
+        target = tuple(uv[p.offset + copy] + 0.5)
+        pins, notes = pin_unknowns(system, {(p.name, vertex): target}, uv)
+        assert not notes and list(pins) == [p.offset + copy]
+    # Without a layout, the first copy.
+    assert list(pin_unknowns(system, {(p.name, vertex): (0.0, 0.0)})[0]) == [p.offset + min(a, b)]
