@@ -114,6 +114,15 @@ def test_a_dart_the_template_does_not_name_is_found_and_cuts_its_segment_in_two(
     assert list(whole.segments) == ["rim"] and whole.segments["rim"][0] == b[-1] and whole.segments["rim"][-1] == a[0]
 
 
+def test_a_line_shorter_than_a_dart_is_not_taken_for_one():
+    # The same cone, shorter from point to rim than a dart the template does not name can be.
+    # (FREE_MIN_LENGTH_MM: 90 mm.)
+    V, F = _cone(radius=60.0)
+    assert free_dart_lines(V, F, boundary_loops(F)[0]) == []
+    V, F = _cone(radius=135.0)
+    assert len(free_dart_lines(V, F, boundary_loops(F)[0])) == 1
+
+
 def test_every_face_at_the_cut_keeps_to_one_side_of_it():
     V, F = _cone()
     outline, _ = _rim_segments(F)
