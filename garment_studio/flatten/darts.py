@@ -342,7 +342,7 @@ class PanelCut:
     parents: dict  # segment cut in two at a dart's mouth: its second part's name -> the segment's
     darts: list  # per dart opened: ((first leg, ids), (second leg, ids)), mouth to point and back
     points: list  # per dart opened: its point's local id
-    missing: list  # the template's darts not found: their leg names
+    missing: list  # the template's darts not found: (leg names, "corner" or "line"), see open_darts
 
 
 def open_darts(
@@ -360,7 +360,9 @@ def open_darts(
     such a dart's mouth falls on is cut in two there.  With ``only`` (local ids),
     only the darts ending at those points open: the others stay welded.  The
     corners at a template dart's mouth move to the mesh's mouth vertex; every
-    segment ends on the copy of the mouth on its side.
+    segment ends on the copy of the mouth on its side.  A template dart is missing
+    for want of a ``"corner"`` (no two segments meet at its mouth: merged there) or
+    of a ``"line"`` (no welded line from there).
     """
     from garment_studio.mesh.topology import boundary_loops
 
@@ -412,14 +414,16 @@ def open_darts(
             starts = [int(v) for v in before[1:][-MOUTH_REACH - 1 :]] + [int(v) for v in after[1:-1][:MOUTH_REACH]]
             line = dart_line(V3[source], F, boundary_loops(F)[0], mouth, length, starts=starts)
         moved = None if line is None else _move_corner(cut.segments[around[0]], cut.segments[around[1]], int(line[0]))
-        if moved is None or min(len(moved[0]), len(moved[1])) < 2:
-            cut.missing.append(tuple(names))
+        if around is None:
+            cut.missing.append((tuple(names), "corner"))
+        elif moved is None or min(len(moved[0]), len(moved[1])) < 2:
+            cut.missing.append((tuple(names), "line"))
         elif only is None or int(line[-1]) in only:
             kept = cut.segments[around[0]], cut.segments[around[1]]
             cut.segments[around[0]], cut.segments[around[1]] = moved
             if not open_line(line, around[0], around[1], names):
                 cut.segments[around[0]], cut.segments[around[1]] = kept
-                cut.missing.append(tuple(names))
+                cut.missing.append((tuple(names), "line"))
     if find_more:
         taken = set(cut.points)
         found = 0

@@ -611,10 +611,15 @@ def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, on
         cut = cut_darts(V3, F, seg_ids, darts, only=only)
         F, seg_ids, legs, parents = cut.faces, cut.segments, cut.darts, cut.parents
         V3, vmap = np.vstack([V3, V3[cut.copied]]), np.concatenate([vmap, vmap[cut.copied]])
-        for a, b in cut.missing:
+        for (a, b), why in cut.missing:
             pdata_problems.append(
-                f"panel {name!r}: the template's dart ({a}, {b}) is not found on the mesh (no welded dart "
-                "line ending in a point); the piece has no dart there"
+                f"panel {name!r}: the template's dart ({a}, {b}) "
+                + (
+                    "has no corner at its mouth (the segments there were merged?)"
+                    if why == "corner"
+                    else "is not found on the mesh (no welded dart line ending in a point)"
+                )
+                + "; the piece has no dart there"
             )
     loops = boundary_loops(F)
     outer = loops[0]

@@ -70,6 +70,10 @@ def test_the_cut_cone_flattens_with_the_darts_wedge():
     outline, segments = _rim_segments(F)
     cut = open_darts(V, F, segments, [(int(outline[0]), ("in", "out"), 200.0)], find_more=False)
     assert not cut.missing and len(cut.darts) == 1 and cut.points == [0]
+    # A template dart whose mouth is no corner (its two segments merged) is missing, and says why.
+    merged = {"rim": np.append(outline, outline[0])}
+    inside = open_darts(V, F, merged, [(int(outline[5]), ("in", "out"), 200.0)], find_more=False)
+    assert inside.missing == [(("in", "out"), "corner")] and not inside.darts
     (first, a), (second, b) = cut.darts[0]
     assert (first, second) == ("in", "out")
     V2 = np.vstack([V, V[cut.copied]])
