@@ -482,6 +482,17 @@ def _lscm_init(V3: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(uv, dtype=np.float64)
 
 
+def _kind_for(kind: str, n_control: int, n_vertices: int) -> tuple[str, int]:
+    """``(kind, control points)`` of a segment over ``n_vertices``: a curve keeps 4 control
+    points or more, but no more than its vertices allow, and becomes a line on fewer than
+    4 vertices (too few points to carry a spline)."""
+    if kind != "curve":
+        return kind, 0
+    if n_vertices < 4:
+        return "straight", 0
+    return "curve", min(max(4, int(n_control)), max(4, n_vertices - 1))
+
+
 def _segment_data(V3: np.ndarray, name: str, kind: str, verts, **fields) -> SegmentData:
     """A segment over local vertices ``verts``, with its 3D length and per-vertex shares."""
     verts = np.asarray(verts, dtype=np.int64)
@@ -632,12 +643,7 @@ def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, on
                 f"panel {name!r}: segment {s.name!r} runs over vertices outside the panel; it is not constrained"
             )
             continue
-        kind = s.kind if s.kind in ("straight", "curve") else "curve"
-        n_ctrl = max(4, int(s.n_control)) if kind == "curve" else 0
-        if kind == "curve" and len(ids) < 4:
-            kind, n_ctrl = "straight", 0  # too few points to carry a spline
-        if kind == "curve":
-            n_ctrl = min(n_ctrl, max(4, len(ids) - 1))
+        kind, n_ctrl = _kind_for(s.kind if s.kind in ("straight", "curve") else "curve", s.n_control, len(ids))
         segs.append(
             _segment_data(
                 V3,
@@ -681,7 +687,7 @@ def _panel(garment, name, pb, face_labels, match, mean_area, open_darts=True, on
         grain3=grain3,
         problems=pdata_problems,
     )
-    return panel, list(pdata_problems)
+    return panel, pdata_problems  # the panel's own list: problems added later reach its piece too
 
 
 def _system(garment, match, panels: list, problems: list, mean_area: float) -> System:
@@ -824,14 +830,14 @@ def _split_partners(panels: list) -> None:
                 name = unique_part_name(whole.name, taken) if j else whole.name
                 taken.add(name)
                 verts = whole.verts[a : b + 1]
-                curve = whole.kind == "curve" and len(verts) >= 4
+                kind, n_ctrl = _kind_for(whole.kind, whole.n_control, len(verts))
                 parts.append(
                     _segment_data(
                         q.V3,
                         name,
-                        "curve" if curve else "straight",
+                        kind,
                         verts,
-                        n_control=min(whole.n_control, max(4, len(verts) - 1)) if curve else 0,
+                        n_control=n_ctrl,
                         open_edge=whole.open_edge,
                         reversed_partner=whole.reversed_partner,
                         ease=whole.ease,
@@ -848,19 +854,13 @@ def _split_partners(panels: list) -> None:
             q.segments[i : i + 1] = parts
 
 
-def _mirror_label(name: str) -> str | None:
-    for a, b in (("left", "right"), ("right", "left")):
-        if a in name:
-            return name.replace(a, b)
-    return None
-
-
 def _unmirrored_darts(garment, panels: dict, closing: dict) -> dict:
     """``{panel: (points, problems)}``: the open darts (those not in ``closing``) of a
     left or right panel whose mirror panel opens none at the mirror image of its point
     (within DART_MIRROR_TOLERANCE of the garment's diagonal): a pair of pieces cut as
     mirror images must have the same darts (pants_1004_001's backs: one dart opened on
     the left, none on the right, and the pair no longer mirrored each other)."""
+    from garment_studio.pattern.labels import mirror_label
     from garment_studio.segment.features import garment_frame
 
     V = garment.vertices * garment.mm_per_unit
@@ -874,7 +874,7 @@ def _unmirrored_darts(garment, panels: dict, closing: dict) -> dict:
 
     out = {}
     for name, p in panels.items():
-        other = panels.get(_mirror_label(name) or "")
+        other = panels.get(mirror_label(name) or "")
         if other is None:
             continue
         mine = points(p)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from garment_studio.pattern.labels import canonical_label, canonical_names
+from garment_studio.pattern.labels import canonical_label, canonical_names, mirror_label
 from garment_studio.pattern.spec import Spec, SpecEdge, read_spec
 from garment_studio.pattern.template import (
     Template,
@@ -81,14 +81,6 @@ def garment_type_of(labels) -> str:
     if skirt or any(lab.startswith("waistband_") for lab in labels):
         return "skirt"
     return "other"
-
-
-def _mirror_label(label: str) -> str | None:
-    parts = label.split("_")
-    swap = {"left": "right", "right": "left"}
-    if not any(p in swap for p in parts):
-        return None
-    return "_".join(swap.get(p, p) for p in parts)
 
 
 def _self_symmetric(edges: tuple[SpecEdge, ...]) -> bool:
@@ -212,7 +204,7 @@ def template_from_spec(
     sym = []
     by_label = {pid: pname for pname, pid in ids.items()}
     for pname, pid in ids.items():
-        other = _mirror_label(pid)
+        other = mirror_label(pid)
         if other is not None and other in by_label and other > pid:
             sym.append(TemplateSymmetry((pid, None), (other, None)))
             emap = _edge_mirror_map(spec.panels[pname], spec.panels[by_label[other]])

@@ -125,3 +125,13 @@ def canonical_names(names, warn: bool = True) -> tuple[str, ...]:
         seen[label] = seen.get(label, 0) + 1
         out.append(label if seen[label] == 1 else f"{label}#{seen[label]}")
     return tuple(out)
+
+
+def mirror_label(label: str) -> str | None:
+    """The label of the mirror-image panel (``torso_front_left`` -> ``torso_front_right``);
+    None for a label that is neither left nor right."""
+    parts = label.split("_")
+    swap = {"left": "right", "right": "left"}
+    if not any(p in swap for p in parts):
+        return None
+    return "_".join(swap.get(p, p) for p in parts)
