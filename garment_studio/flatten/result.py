@@ -110,7 +110,6 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
                 Seam(a=(p.name, s.name), b=tuple(s.partner), ease=s.ease, reversed=s.reversed_partner, free=is_free)
             )
     match = system.match
-    existing = {(p.name, s.name) for p in pieces for s in p.segments}
     return Pattern(
         pieces=tuple(pieces),
         seams=tuple(seams),
@@ -121,10 +120,11 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
             for a, b in zip(p.segments, p.segments[1:])
             if a.dart and b.dart and a.partner == (p.name, b.name)
         ),
+        # The pairs the solver holds (a segment cut at dart mouths pairs part by part).
         symmetry=tuple(
-            (tuple(sp.a), tuple(sp.b), bool(sp.inner))
-            for sp in getattr(match, "symmetric_pairs", ())
-            if tuple(sp.a) in existing and tuple(sp.b) in existing
+            ((system.panels[ia].name, sa.name), (system.panels[ib].name, sb.name), e["inner"])
+            for e in (*system.inner_pairs, *system.cross_pairs)
+            for (ia, sa), (ib, sb) in [(e["a"], e["b"])]
         ),
         weights=weights.as_dict() if weights is not None else {},
         toggles=toggles.as_dict() if toggles is not None else {},

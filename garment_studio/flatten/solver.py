@@ -912,26 +912,37 @@ def _build_pairs(system: System) -> None:
     """Key-node correspondences of inner symmetry, cross-panel mirrors and seams."""
     lookup = _seg_lookup(system)
     match = system.match
+    index = {p.name: i for i, p in enumerate(system.panels)}
+
+    def parts(name):
+        # The flattened segments that are the template segment ``name`` or, where darts'
+        # mouths cut it, its parts, in outline order.
+        i = index.get(name[0])
+        return i, [] if i is None else [s for s in system.panels[i].segments if s.parent == name[1]]
+
     for pair in match.symmetric_pairs:
-        if pair.a not in lookup or pair.b not in lookup:
+        (ia, parts_a), (ib, parts_b) = parts(pair.a), parts(pair.b)
+        if not parts_a or not parts_b:
             system.problems.append(
                 f"symmetry pair {pair.a} / {pair.b} refers to a segment that is not flattened; ignored"
             )
             continue
-        (ia, sa), (ib, sb) = lookup[pair.a], lookup[pair.b]
-        if sa.split or sb.split:
+        if len(parts_a) != len(parts_b):
             system.problems.append(
-                f"symmetry pair {pair.a} / {pair.b}: a dart's mouth cuts one of the segments in two; not enforced"
+                f"symmetry pair {pair.a} / {pair.b}: darts' mouths cut the two segments into different numbers "
+                "of parts; not enforced"
             )
             continue
         if ia == ib and not pair.inner:
             continue
         # A reflection turns a counter-clockwise outline clockwise, so a mirrored
-        # segment runs the other way: a's first corner pairs with b's last.  (Testing
+        # segment runs the other way: a's first corner pairs with b's last, and a's
+        # first part (of a segment cut at mirrored dart mouths) with b's last.  (Testing
         # it against the body's sagittal plane fails for a side panel that is
         # symmetric about its own axis.)
-        entry = {"panels": (ia, ib), "a": (ia, sa), "b": (ib, sb), "flip": True}
-        (system.inner_pairs if ia == ib else system.cross_pairs).append(entry)
+        for sa, sb in zip(parts_a, parts_b[::-1], strict=True):
+            entry = {"panels": (ia, ib), "a": (ia, sa), "b": (ib, sb), "flip": True, "inner": bool(pair.inner)}
+            (system.inner_pairs if ia == ib else system.cross_pairs).append(entry)
     seen = set()
     for i, p in enumerate(system.panels):
         for s in p.segments:
@@ -1360,7 +1371,7 @@ def _consistent_pairs(system: System, entries: list, with_cp: bool, kind: str, X
                 )
                 dropped.append(
                     f"symmetry {system.panels[pa].name}.{sa.name} / {system.panels[pb].name}.{sb.name}: the draped "
-                    f"panels are {err:.0f} mm away from mirroring each other there; not enforced"
+                    f"panels are {err:.1f} mm away from mirroring each other there; not enforced"
                 )
         if len(keep_e) == len(entries):
             break

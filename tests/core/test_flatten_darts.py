@@ -197,7 +197,7 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
     from garment_studio.flatten.result import to_pattern
     from garment_studio.flatten.solver import Toggles, Weights, _dart_opening, _dart_pairs, prepare, run
 
-    opened_any = closed_any = free_any = 0
+    opened_any = closed_any = free_any = parts_paired = 0
     with_darts, without = [], []
     for cg, g, match in _darted_corpus(5):
         on_dart = _true_dart_vertices(cg, g)
@@ -209,6 +209,18 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
             metrics = pattern_metrics(pattern, system.garment, cg.pattern_corners_cm())["pieces"]
             rms[open_darts_] = {k: m["truth"]["rms_mm"] for k, m in metrics.items()}
         darted = {piece for piece, _ in pattern.darts}
+        # Mirrored segments pair part by part where darts' mouths cut them: every pair
+        # names two flattened segments of about the same length on the drape.
+        drape_mm = {
+            (piece.name, s.name): float(np.linalg.norm(np.diff(g.vertices[s.source_vertices], axis=0), axis=1).sum())
+            for piece in pattern.pieces
+            for s in piece.segments
+        }
+        template_pairs = {(tuple(sp.a), tuple(sp.b)) for sp in match.symmetric_pairs}
+        for a, b, _ in pattern.symmetry:
+            if (a, b) not in template_pairs:
+                parts_paired += 1
+                assert abs(drape_mm[a] - drape_mm[b]) < 0.1 * max(drape_mm[a], drape_mm[b]), f"{cg.name} {a} {b}"
         opened_any += len(pattern.darts)
         closed_any += sum("closes up when flattened" in m or "stay mirror images" in m for m in system.problems)
         free_any += sum(a.startswith("dart") for _, (a, _) in pattern.darts)
@@ -235,7 +247,7 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
                 assert sum(d[0] == mirror for d in pattern.darts) == sum(d[0] == piece for d in pattern.darts)
         with_darts += [rms[True][k] for k in darted]
         without += [rms[False][k] for k in darted]
-    assert opened_any > 0 and closed_any > 0 and free_any > 0
+    assert opened_any > 0 and closed_any > 0 and free_any > 0 and parts_paired > 0
     # Nearer the true patterns on the whole.
     assert np.mean(with_darts) < 0.9 * np.mean(without)
 
