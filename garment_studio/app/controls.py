@@ -225,6 +225,13 @@ class FlattenPanel(QtWidgets.QGroupBox):
                     "(model labels, brush strokes, scans) onto smooth curves on the surface.\n"
                     "Boundaries along mesh edges, folds and gathers never move."
                 )
+            if name == "stretch_prior":
+                box.setToolTip(
+                    "Where the mesh shows the drape stretched a panel around the body (its\n"
+                    "triangles wider than the garment's loosest panels'), cut the piece that much\n"
+                    "narrower, as its pattern was: a waistband stretched around the waist comes\n"
+                    "out shorter.  Meshes with even triangles in 3D (scans, remeshes) get none."
+                )
             box.toggled.connect(lambda on, n=name: self._emit(self.settings.with_toggle(n, on)))
             form.addRow(box)
             self.toggles[name] = box

@@ -29,6 +29,7 @@ TOGGLE_NAMES = (
     "seam_symmetry",
     "straighten_bent",
     "true_seams",
+    "stretch_prior",
 )
 TOGGLE_LABELS = {
     "boundary_straight": "Boundary: straight lines",
@@ -37,7 +38,10 @@ TOGGLE_LABELS = {
     "seam_symmetry": "Seam symmetry",
     "straighten_bent": "Straighten lines the drape bends",
     "true_seams": "True seam lines",
+    "stretch_prior": "Stretch prior: cut stretched panels narrower",
 }
+# Not constraints: how the drape is read before flattening (a new preparation).
+PREPARE_TOGGLES = ("true_seams", "stretch_prior")
 # Off by default (see garment_studio.flatten.solver.Toggles.bent): right for a template
 # that is the garment's own, wrong where a template calls a curved side straight.
 TOGGLE_DEFAULTS = {name: name != "straighten_bent" for name in TOGGLE_NAMES}
@@ -158,7 +162,7 @@ PRESETS = {
     "Paper defaults (5/5/5/1, 3/3)": FlattenSettings(),
     "Unconstrained (stretch only)": FlattenSettings(
         tuple({**PAPER_WEIGHTS, "w_boundary": 0.0, "w_sym": 0.0}.items()),
-        tuple((name, name == "true_seams") for name in TOGGLE_NAMES),  # truing is not a constraint
+        tuple((name, name in PREPARE_TOGGLES) for name in TOGGLE_NAMES),
     ),
     "Strong boundary (20/5/5/1)": FlattenSettings(tuple({**PAPER_WEIGHTS, "w_boundary": 20.0}.items())),
 }
@@ -595,7 +599,7 @@ class FlattenContext:
     def __init__(self):
         self.seg = None
         self.psg = None
-        self.true_seams = None  # whether ``system`` was prepared with the seams trued
+        self.prepared_with = None  # the PREPARE_TOGGLES ``system`` was prepared with
         self.system = None
         self.last_step = None
         self.outlines: dict[str, PanelOutline] = {}
@@ -722,11 +726,11 @@ def flatten(
     from garment_studio.flatten.metrics import pattern_metrics
     from garment_studio.flatten.result import to_pattern
 
-    true_seams = settings.toggle["true_seams"]
-    if not (ctx.seg is seg and ctx.psg is psg and ctx.true_seams == true_seams and ctx.system is not None):
+    options = {name: settings.toggle[name] for name in PREPARE_TOGGLES}
+    if not (ctx.seg is seg and ctx.psg is psg and ctx.prepared_with == options and ctx.system is not None):
         yield Progress(None, "Preparing the flattening")
-        ctx.system = solver.prepare(labelled(garment, seg), psg, true_seams=true_seams)
-        ctx.seg, ctx.psg, ctx.true_seams, ctx.last_step, ctx.steps = seg, psg, true_seams, None, {}
+        ctx.system = solver.prepare(labelled(garment, seg), psg, **options)
+        ctx.seg, ctx.psg, ctx.prepared_with, ctx.last_step, ctx.steps = seg, psg, options, None, {}
         ctx.outlines = _system_outlines(ctx.system, seg)
     system, outlines = ctx.system, ctx.outlines
     weights, toggles = _weights_toggles(settings)

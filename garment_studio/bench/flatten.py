@@ -137,9 +137,18 @@ def _best(fn, repeat, cpu: list | None = None):
     return best, out
 
 
+def _truth_D(garment, truth_cm: np.ndarray) -> float:
+    """The stretch D of the true pattern (per face corner, cm) against the drape."""
+    from garment_studio.flatten.metrics import stretch_D
+
+    m = garment.n_faces
+    corners = garment.vertices[garment.faces].reshape(-1, 3) * garment.mm_per_unit
+    return stretch_D(corners, np.arange(3 * m).reshape(m, 3), 10.0 * np.asarray(truth_cm).reshape(-1, 2))
+
+
 def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False) -> dict:
     """Timings and metrics of one corpus garment."""
-    from garment_studio.flatten.solver import Toggles, Weights, _dart_pairs, prepare, run
+    from garment_studio.flatten.solver import Toggles, Weights, _dart_pairs, _rest_stretch_D, prepare, run
 
     garment = cg.load()
     truth = cg.pattern_corners_cm()
@@ -155,8 +164,12 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
     run(system, Weights(), on)
     t_warm, _ = _best(lambda: run(system, Weights(boundary=6.0), on, start=step_on), repeat, cpu)
     lscm, arap, t_lscm, t_arap = igl_baselines(system)
+    # The same solve flattening the drape as it is (no stretch prior, flatten.prior).
+    plain_system = prepare(garment, match, stretch_prior=False)
+    t_plain, step_plain = _best(lambda: run(plain_system, Weights(), on), 1)
     rows = {
         "ours, constraints on": (t_on, _metrics(system, step_on, truth, on)),
+        "ours, no stretch prior": (t_plain, _metrics(plain_system, step_plain, truth, on)),
         "ours, constraints off": (t_off, _metrics(system, step_off, truth, off)),
         "libigl LSCM": (t_lscm, _metrics(system, _as_step(system, lscm), truth, off)),
         "libigl LSCM + ARAP (10 it.)": (t_arap, _metrics(system, _as_step(system, arap), truth, off)),
@@ -188,9 +201,16 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
             for k in legs
             if k in welded and "truth" in ours[k] and "truth" in welded[k]
         }
+    # D against the rest triangles the solve aims at (the drape narrowed by the prior),
+    # and the true pattern's own D against the drape.
+    Z = np.vstack([step_on.uv, np.zeros((system.n_unknowns - system.n_vertices, 2))])
+    areas = np.array([p.area for p in system.panels])
+    D_rest = float(np.average(_rest_stretch_D(system, Z), weights=areas)) if len(areas) else float("nan")
     return {
         "name": cg.name,
         "faces": garment.n_faces,
+        "D_rest": D_rest,
+        "D_truth": _truth_D(garment, truth),
         "held": held,
         "seams_held": seams,
         "panels": len(system.panels),
@@ -513,6 +533,7 @@ def run(args) -> int:
             rows.append(r)
             ours = r["rows"]["ours, constraints on"][1]["pieces"]
             off = r["rows"]["ours, constraints off"][1]["pieces"]
+            plain = r["rows"]["ours, no stretch prior"][1]["pieces"]
             arap = r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["pieces"]
             for name, m in ours.items():
                 if name not in arap or "truth" not in m:
@@ -525,6 +546,7 @@ def run(args) -> int:
                         "ours": m["truth"]["rms_mm"],
                         "ours_share": m["truth"]["rms_share"],
                         "off": off[name]["truth"]["rms_mm"],
+                        "plain": plain[name]["truth"]["rms_mm"] if "truth" in plain.get(name, {}) else float("nan"),
                         "arap": arap[name]["truth"]["rms_mm"],
                         "arap_share": arap[name]["truth"]["rms_share"],
                         "ours_max": m["truth"]["max_mm"],
@@ -639,16 +661,51 @@ def run(args) -> int:
                 if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0
             ]
             if garment_ratio:
-                worst = max(garment_ratio)
+
+                def over_arap(key):
+                    ratios = [
+                        (r[key] / r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"], r["name"])
+                        for r in rows
+                        if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0
+                    ]
+                    worst = max(ratios)
+                    return f"median {np.median([g for g, _ in ratios]):.2f}, worst {worst[0]:.2f} ({worst[1]})"
+
+                for r in rows:
+                    r["D_plain"] = r["rows"]["ours, no stretch prior"][1]["total"]["D"]
+                    r["D_on"] = r["rows"]["ours, constraints on"][1]["total"]["D"]
                 out.append(
-                    f"- D over libigl ARAP's D per garment (target: at most 2): median "
-                    f"{np.median([g for g, _ in garment_ratio]):.2f}, worst {worst[0]:.2f} ({worst[1]})"
+                    f"- D over libigl ARAP's D per garment (target: at most 2), against the drape: {over_arap('D_on')}; "
+                    f"without the stretch prior {over_arap('D_plain')}; against the rest triangles the prior sets "
+                    f"{over_arap('D_rest')}; the true patterns' own D against their drapes {over_arap('D_truth')}"
                 )
+            both = [p for p in allp if np.isfinite(p["plain"])]
+            if both:
+                ok_plain = [p for p in both if p["plain"] <= 1.1 * p["arap"]]
+                out.append(
+                    f"- stretch prior (flatten.prior): mean truth rms {np.mean([p['ours'] for p in both]):.2f} mm, "
+                    f"without it {np.mean([p['plain'] for p in both]):.2f} mm; {sum(p['ours'] < p['plain'] for p in both)}"
+                    f"/{len(both)} panels nearer with it, {sum(p['ours'] > p['plain'] + 0.5 for p in both)} more than "
+                    f"0.5 mm farther; within 1.1x ARAP without it {len(ok_plain)}/{len(both)} "
+                    f"({100 * len(ok_plain) / len(both):.1f} %)"
+                )
+                farther = sorted(
+                    (p for p in both if p["ours"] > p["plain"] + 0.5), key=lambda p: p["plain"] - p["ours"]
+                )
+                if farther:
+                    out.append(
+                        "- farther with the prior (mm without / with): "
+                        + ", ".join(f"{p['garment']} {p['panel']} {p['plain']:.1f} / {p['ours']:.1f}" for p in farther)
+                    )
         out += ["", "Per garment (constraints on):", ""] + _table(
             [
                 {
                     **r,
-                    "rows": {"on": r["rows"]["ours, constraints on"], "ARAP": r["rows"]["libigl LSCM + ARAP (10 it.)"]},
+                    "rows": {
+                        "on": r["rows"]["ours, constraints on"],
+                        "no prior": r["rows"]["ours, no stretch prior"],
+                        "ARAP": r["rows"]["libigl LSCM + ARAP (10 it.)"],
+                    },
                 }
                 for r in rows
             ]

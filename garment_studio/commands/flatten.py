@@ -49,6 +49,12 @@ def add_arguments(parser) -> None:
         "through the triangles is first moved onto a smooth curve on the surface)",
     )
     parser.add_argument(
+        "--no-stretch-prior",
+        action="store_true",
+        help="flatten the drape as it is (by default a panel whose triangles show the drape stretched it "
+        "around the body is cut that much narrower, see garment_studio.flatten.prior)",
+    )
+    parser.add_argument(
         "--truth",
         metavar="CORNERS.npy",
         help="true pattern (m, 3, 2) in cm to compare with "
@@ -140,7 +146,7 @@ def run(args) -> int:
     stem = _output_stem(args, garment)
     match, note = _match(garment, args.template)
     print(f"garment-studio: {note}", file=sys.stderr)
-    system = prepare(garment, match, true_seams=not args.no_truing)
+    system = prepare(garment, match, true_seams=not args.no_truing, stretch_prior=not args.no_stretch_prior)
     if not system.panels:
         raise UserError("no panel could be flattened: " + "; ".join(system.problems))
     truing = system.cache.get("truing")
@@ -148,6 +154,14 @@ def run(args) -> int:
         print(
             f"garment-studio: seams trued: {truing['vertices_moved']} boundary vertices moved onto smooth curves "
             f"(at most {truing['max_move_mm']:.1f} mm; --no-truing keeps them)",
+            file=sys.stderr,
+        )
+    narrowed = {k: v for k, v in system.cache.get("stretch_prior", {}).items() if v >= 1.01}
+    if narrowed:
+        print(
+            "garment-studio: stretch prior: cut narrower around the body where the drape stretched the cloth: "
+            + ", ".join(f"{k} {100 * (v - 1):.0f} %" for k, v in sorted(narrowed.items(), key=lambda kv: -kv[1]))
+            + " (--no-stretch-prior keeps the drape's width)",
             file=sys.stderr,
         )
     interactive = sys.stderr.isatty()

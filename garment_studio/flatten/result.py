@@ -131,6 +131,8 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
         source=getattr(system.garment, "source", None),
         template=getattr(match, "template", None) or None,
         extra={
+            # Per piece, how much narrower than the drape around the body its rest shape was (flatten.prior).
+            "stretch_prior": dict(system.cache.get("stretch_prior", {})),
             "unenforced_symmetry": sorted([list(a), list(b)] for a, b in system.cache.get("unenforced_symmetry", set()))
             if toggles is None or toggles.inner or toggles.mirror
             else [],

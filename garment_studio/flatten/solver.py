@@ -354,6 +354,9 @@ class PanelData:
     segments: list
     grain3: np.ndarray  # (3,) warp direction in 3D
     problems: list = field(default_factory=list)
+    # (p,) per face: how much wider the drape is than the pattern around the body
+    # (flatten.prior); the rest triangles are that much narrower.  None: no prior.
+    narrow: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -410,8 +413,11 @@ class SolveStep:
 
 
 # ------------------------------------------------------------------ prepare
-def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray):
-    """Per face: (3, 2) gradient coefficients D, area, and the up axis in the rest frame."""
+def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray, narrow=None):
+    """Per face: (3, 2) gradient coefficients D, area, and the up axis in the rest frame.
+
+    ``narrow``: ((3,) axis, (m,) factors) or None.  The rest triangle is then the 3D
+    one made narrower by its factor across the axis (the stretch prior)."""
     p0, p1, p2 = V3[faces[:, 0]], V3[faces[:, 1]], V3[faces[:, 2]]
     e1 = p1 - p0
     l1 = np.linalg.norm(e1, axis=1)
@@ -435,8 +441,21 @@ def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray):
     Einv[:, 1, 0] = -E[:, 1, 0] / det
     base = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
     D = np.einsum("kj,mjd->mkd", base, Einv)  # (m, 3, 2): J[c, d] = sum_k uv[k, c] D[k, d]
+    if narrow is not None:
+        axis, factor = narrow
+        a = np.column_stack([x @ axis, y @ axis])
+        a /= np.maximum(np.linalg.norm(a, axis=1), 1e-300)[:, None]
+        b = np.column_stack([-a[:, 1], a[:, 0]])
+        # Rest edges E' = T E with T = a a^T + b b^T / factor, so D' = D T^-1.
+        T_inv = a[:, :, None] * a[:, None, :] + factor[:, None, None] * b[:, :, None] * b[:, None, :]
+        D = np.einsum("mkd,mde->mke", D, T_inv)
+        area = area / factor
     D[~ok] = 0.0
     up_local = np.column_stack([x @ up, y @ up])
+    if narrow is not None:  # the grain in the narrowed frame: T up_local
+        up_local = (
+            a * np.einsum("md,md->m", a, up_local)[:, None] + b * (np.einsum("md,md->m", b, up_local) / factor)[:, None]
+        )
     return D, area, up_local, ok
 
 
@@ -510,7 +529,9 @@ def _segment_data(V3: np.ndarray, name: str, kind: str, verts, **fields) -> Segm
     )
 
 
-def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = True) -> System:
+def prepare(
+    garment, match=None, true_seams: bool = True, open_darts: bool = True, stretch_prior: bool = True
+) -> System:
     """Precompute everything for flattening ``garment`` that does not depend on the weights.
 
     Parameters
@@ -528,6 +549,10 @@ def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = Tru
         Cut the panels open along the template's darts where the mesh shows them
         (:mod:`garment_studio.flatten.darts`), so the pieces have their wedges; a
         panel's vertex then appears twice in ``vmap`` along a dart's line.
+    stretch_prior : bool
+        Flatten every panel to rest triangles narrower around the body where the
+        mesh shows the drape stretched it (:mod:`garment_studio.flatten.prior`), so
+        a waistband stretched around the waist is cut shorter, as its pattern was.
 
     Returns
     -------
@@ -555,9 +580,19 @@ def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = Tru
         garment = trued
     mm = garment.mm_per_unit
     mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
-    built = {
-        name: _panel(garment, name, pb, face_labels, match, mean_area, open_darts) for name, pb in match.panels.items()
-    }
+    narrow = None
+    if stretch_prior:
+        from garment_studio.flatten.prior import horizontal_stretch
+
+        narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up)
+
+    def build(name, *args):
+        panel, why = _panel(garment, name, match.panels[name], face_labels, match, mean_area, *args)
+        if panel is not None and narrow is not None:
+            panel.narrow = narrow[panel.fmap]
+        return panel, why
+
+    built = {name: build(name, open_darts) for name in match.panels}
     if open_darts:
         closing = _darts_that_close(garment, match, [b[0] for b in built.values() if b[0]], mean_area)
         for name, (points, why) in _unmirrored_darts(
@@ -570,12 +605,14 @@ def prepare(garment, match=None, true_seams: bool = True, open_darts: bool = Tru
             # Only the darts judged open: a panel cut again without the others could
             # offer new lines, which nothing would judge (remeshed pants_2001_001).
             kept = {int(a.verts[-1]) for a, _ in _dart_pairs(built[name][0])} - closed
-            built[name] = _panel(garment, name, match.panels[name], face_labels, match, mean_area, True, kept)
+            built[name] = build(name, True, kept)
             built[name][1].extend(why)
     panels = [b[0] for b in built.values() if b[0] is not None]
     _split_partners(panels)
     system = _system(garment, match, panels, problems + [m for b in built.values() for m in b[1]], mean_area)
     system.cache["truing"] = truing
+    # Per piece, its mean narrowing (1: none), for the pattern file.
+    system.cache["stretch_prior"] = {p.name: float(np.mean(p.narrow)) for p in system.panels if p.narrow is not None}
     return system
 
 
@@ -709,7 +746,8 @@ def _system(garment, match, panels: list, problems: list, mean_area: float) -> S
     # Gradient operator over all panels.
     Ds, faces_g, fp, fw, a3, ups = [], [], [], [], [], []
     for i, p in enumerate(panels):
-        D, area_f, up_local, ok = _rest_frames(p.V3, p.faces, p.grain3 / np.linalg.norm(p.grain3))
+        narrow = None if p.narrow is None else (np.asarray(garment.up, dtype=np.float64), p.narrow)
+        D, area_f, up_local, ok = _rest_frames(p.V3, p.faces, p.grain3 / np.linalg.norm(p.grain3), narrow)
         good = ok & (area_f >= DEGENERATE_AREA * mean_area)
         Ds.append(np.where(good[:, None, None], D, 0.0))
         faces_g.append(p.faces + p.offset)
@@ -1075,6 +1113,11 @@ def _fit_segments(system: System, X: np.ndarray, hold_bent: bool = False) -> dic
                         )
                         fits[(p.name, s.name)] = fit
                         continue
+                    # A dart's legs are always held (straight, equally long): a piece is cut
+                    # with its dart's legs straight, whatever the drape did around them.
+                    if s.dart:
+                        fits[(p.name, s.name)] = fit
+                        continue
                     # The stretch guard checks what holding the line costs, so it takes
                     # the raw bend: jitter it straightens costs stretch too.
                     if raw_bend > BENT_GUARD_FROM * length:
@@ -1165,7 +1208,7 @@ def _release_costly_bent(
     released, turning the toggle on in a warm re-solve freed a line the default holds
     on 2 of the 9 corpus t-shirts; now on none.
     """
-    from garment_studio.flatten.metrics import stretch_D
+    D_before, D_after = _rest_stretch_D(system, stage1), _rest_stretch_D(system, Z)
 
     def held_lines(p):
         # Only what this solve holds: a curve is not held with the curve toggle off.
@@ -1188,8 +1231,7 @@ def _release_costly_bent(
         neighbours_bent = [(j, bent_of[j]) for j in sorted(sewn.get(i, set())) if bent_of[j]]
         if not held and not neighbours_bent:
             continue
-        block = slice(p.offset, p.offset + p.n)
-        before, after = stretch_D(p.V3, p.faces, stage1[block]), stretch_D(p.V3, p.faces, Z[block])
+        before, after = D_before[i], D_after[i]
         if not after > BENT_STRETCH_LIMIT * max(before, 1e-3):
             continue
         release = [(i, own_bent)] if own_bent else neighbours_bent or [(i, held)]
@@ -1807,6 +1849,24 @@ def _jacobians(system: System, Z: np.ndarray) -> np.ndarray:
     """(m, 2, 2) J[f, c, d]: derivative of pattern coordinate c along rest axis d."""
     GU = system.G @ Z
     return GU.reshape(-1, 2, 2).transpose(0, 2, 1)
+
+
+def _rest_stretch_D(system: System, Z: np.ndarray) -> np.ndarray:
+    """(panels,) the stretch D (eq. 20) of every panel in layout ``Z`` against its rest
+    triangles: the drape's, narrowed by the stretch prior (without one, the figure
+    metrics.stretch_D gives against the drape)."""
+    J = _jacobians(system, Z)
+    det = np.abs(J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0])
+    safe = np.where(det > 1e-300, det, 1.0)
+    # The columns of J^-1: the rest vectors of a unit pattern step along u and along v.
+    ru = np.hypot(J[:, 1, 1], J[:, 1, 0]) / safe
+    rv = np.hypot(J[:, 0, 1], J[:, 0, 0]) / safe
+    d = np.where(det > 1e-300, np.sqrt((ru - 1) ** 2 + (rv - 1) ** 2), 1.0)  # a collapsed face: fully stretched
+    n = len(system.panels)
+    w = system.face_weight
+    return np.bincount(system.face_panel, w * d, minlength=n) / np.maximum(
+        np.bincount(system.face_panel, w, minlength=n), 1e-300
+    )
 
 
 def _closest_rotations(J: np.ndarray) -> np.ndarray:

@@ -145,15 +145,28 @@ def test_a_reopened_project_draws_the_darts_the_flattening_opened(qapp, qtbot, t
 
     if not default_corpus_root().is_dir():
         pytest.skip("../shared/data/garmentcode is not present")
-    # The smallest corpus t-shirt whose true pattern has darts (its backs' waist darts open).
-    darted = [
-        cg
-        for cg in iter_corpus(default_corpus_root(), category="tshirt")
-        if any(s[0]["panel"] == s[1]["panel"] for s in cg.specification()["pattern"].get("stitches", []))
-    ]
-    if not darted:
-        pytest.skip("no corpus t-shirt with darts")
-    mesh = min(darted, key=lambda c: c.mesh_path.stat().st_size).mesh_path
+    from garment_studio.flatten.solver import _dart_pairs, prepare
+    from garment_studio.pattern.psg import extract_psg
+
+    # The smallest corpus t-shirt whose true pattern has darts and whose flattening (with
+    # the true labels beside the mesh, as the app opens it) opens some.
+    darted = sorted(
+        (
+            cg
+            for cg in iter_corpus(default_corpus_root(), category="tshirt")
+            if any(s[0]["panel"] == s[1]["panel"] for s in cg.specification()["pattern"].get("stitches", []))
+        ),
+        key=lambda c: c.mesh_path.stat().st_size,
+    )
+
+    def opens_darts(cg) -> bool:
+        g = cg.load()
+        return any(_dart_pairs(p) for p in prepare(g, extract_psg(g)).panels)
+
+    found = next((cg for cg in darted if opens_darts(cg)), None)
+    if found is None:
+        pytest.skip("no corpus t-shirt whose flattening opens a dart")
+    mesh = found.mesh_path
 
     def legs(win):
         return [
@@ -171,7 +184,7 @@ def test_a_reopened_project_draws_the_darts_the_flattening_opened(qapp, qtbot, t
             assert win.wait_idle(240)
         drawn = len(legs(win))
         if not drawn:
-            pytest.skip("the model's labels opened no dart on this garment")
+            pytest.skip("the app's flattening opened no dart on this garment")
         path = tmp_path / "darts.gsproj"
         assert win.save_to(path)
         with qtbot.waitSignal(win.loaded, timeout=60000):
