@@ -154,7 +154,9 @@ class FlattenSettings:
     @classmethod
     def from_json(cls, data: dict) -> FlattenSettings:
         w = {**PAPER_WEIGHTS, **{k: float(v) for k, v in data.get("weights", {}).items()}}
-        t = {**TOGGLE_DEFAULTS, **{k: bool(v) for k, v in data.get("toggles", {}).items()}}
+        saved = data.get("toggles", {})
+        # Projects saved before the stretch prior existed were flattened without it.
+        t = {**TOGGLE_DEFAULTS, **({"stretch_prior": False} if saved else {}), **{k: bool(v) for k, v in saved.items()}}
         return cls(tuple((k, w[k]) for k in WEIGHT_NAMES), tuple((k, t[k]) for k in TOGGLE_NAMES))
 
 

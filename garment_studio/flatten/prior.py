@@ -60,7 +60,9 @@ def _edge_extents(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray):
     return ext_across, ext_along, area, ok
 
 
-def horizontal_stretch(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, up) -> np.ndarray:
+def horizontal_stretch(
+    vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, up, mirror: dict | None = None
+) -> np.ndarray:
     """(m,) factor, at least 1, by which each face's panel is wider on the drape than in its
     pattern across ``up`` (around the body), in garment face order.
 
@@ -69,6 +71,10 @@ def horizontal_stretch(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarr
     (a skirt is stretched at the waist, not at the hem), weighted by area.  An
     equilateral triangle of side L has edge extents summing to 1.5 L^2 in every
     direction, so sqrt(extent / 1.5) is the size of an undeformed one.
+
+    ``mirror`` ({label: label of its mirror-image panel}): a left and a right panel are
+    fitted together, so mirrored pieces are narrowed alike (fitted apart, dress_2002_004's
+    front halves came out 1.054 and 1.008, their pieces 11 mm unlike).
     """
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
@@ -95,14 +101,22 @@ def horizontal_stretch(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarr
     cum = np.cumsum(weight[order]) / weight.sum()
     reference = sizes[order[min(int(np.searchsorted(cum, REFERENCE_QUANTILE)), len(order) - 1)]]
     height = V[F].mean(axis=1) @ up
-    for f, w, _ in panels:
+    fitted_labels = {int(labels[f[0]]) for f, _, _ in panels}
+    mirror = {int(k): int(v) for k, v in (mirror or {}).items() if int(v) in fitted_labels}
+    done = set()
+    for label in sorted(fitted_labels):
+        if label in done:
+            continue
+        group = [label] + ([mirror[label]] if label in mirror and mirror[label] != label else [])
+        done.update(group)
+        f = np.flatnonzero(np.isin(labels, group) & ok)
+        w = area[f]
         stretch = np.sqrt(across[f] / 1.5) / reference
-        h = height[f] - np.average(height[f], weights=w)
-        A = np.column_stack([np.ones(len(f)), h])
+        centre = np.average(height[f], weights=w)
+        A = np.column_stack([np.ones(len(f)), height[f] - centre])
         sw = np.sqrt(w)
         coef = np.linalg.lstsq(A * sw[:, None], stretch * sw, rcond=None)[0]
-        # Every face of the panel, the ones flat across up included.
-        whole = np.flatnonzero(labels == labels[f[0]])
-        fitted = coef[0] + coef[1] * (height[whole] - np.average(height[f], weights=w))
-        out[whole] = np.clip(fitted, 1.0, MAX_STRETCH)
+        # Every face of the panels, the ones flat across up included.
+        whole = np.flatnonzero(np.isin(labels, group))
+        out[whole] = np.clip(coef[0] + coef[1] * (height[whole] - centre), 1.0, MAX_STRETCH)
     return out

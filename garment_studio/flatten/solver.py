@@ -444,7 +444,11 @@ def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray, narrow=None)
     if narrow is not None:
         axis, factor = narrow
         a = np.column_stack([x @ axis, y @ axis])
-        a /= np.maximum(np.linalg.norm(a, axis=1), 1e-300)[:, None]
+        length = np.linalg.norm(a, axis=1)
+        # A face lying flat across the axis has no "around": its rest triangle is the 3D one.
+        flat = length < 0.1
+        a = np.where(flat[:, None], [1.0, 0.0], a / np.maximum(length, 1e-300)[:, None])
+        factor = np.where(flat, 1.0, factor)
         b = np.column_stack([-a[:, 1], a[:, 0]])
         # Rest edges E' = T E with T = a a^T + b b^T / factor, so D' = D T^-1.
         T_inv = a[:, :, None] * a[:, None, :] + factor[:, None, None] * b[:, :, None] * b[:, None, :]
@@ -583,8 +587,11 @@ def prepare(
     narrow = None
     if stretch_prior:
         from garment_studio.flatten.prior import horizontal_stretch
+        from garment_studio.pattern.labels import mirror_label
 
-        narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up)
+        label_of = {name: int(pb.label) for name, pb in match.panels.items()}
+        mirror = {label_of[n]: label_of[mirror_label(n)] for n in label_of if mirror_label(n) in label_of}
+        narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up, mirror)
 
     def build(name, *args):
         panel, why = _panel(garment, name, match.panels[name], face_labels, match, mean_area, *args)
@@ -752,7 +759,8 @@ def _system(garment, match, panels: list, problems: list, mean_area: float) -> S
         Ds.append(np.where(good[:, None, None], D, 0.0))
         faces_g.append(p.faces + p.offset)
         fp.append(np.full(len(p.faces), i))
-        fw.append(np.where(good, area_f / p.area, 0.0))
+        # Shares of the panel's rest area (p.area without a stretch prior), summing to 1.
+        fw.append(np.where(good, area_f / max(float(area_f[ok].sum()), 1e-300), 0.0))
         a3.append(area_f)
         ups.append(up_local)
     if panels:

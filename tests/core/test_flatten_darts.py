@@ -226,6 +226,8 @@ def test_corpus_darts_open_on_their_true_lines_and_bring_the_pieces_nearer_their
         free_any += sum(a.startswith("dart") for _, (a, _) in pattern.darts)
         # Sewn segments cut at a dart's mouth are sewn part to part: a valid GarmentCode pattern.
         assert check_spec(spec_from_pieces(pieces_from_pattern(pattern))) == [], cg.name
+        # Every piece keeps the stretch prior, those cut again after their darts closed too.
+        assert all(p.narrow is not None for p in system.panels), cg.name
         for p in system.panels:
             X = step.uv[p.offset : p.offset + p.n]
             # A dart stays open only where its wedge opens: the others are closed again.

@@ -62,6 +62,48 @@ def test_a_panel_meshed_evenly_on_the_drape_is_not_narrowed():
     assert widths["tight"] == pytest.approx(460.0, rel=0.02)
 
 
+def test_the_narrowing_follows_the_height_and_mirrored_panels_share_it():
+    # A panel pulled 1.2x wider at the top than at its hem (a skirt stretched at the waist).
+    uv, faces = grid(12, 18)
+    widen = 1.0 + 0.2 * uv[:, 1]
+    skirt = np.column_stack([(uv[:, 0] - 0.5) * 400.0 * widen, uv[:, 1] * 600.0, np.zeros(len(uv))])
+    loose = np.column_stack([uv * [400.0, 600.0] + [700.0, 0.0], np.zeros(len(uv))])
+    V = np.vstack([skirt, loose])
+    F = np.vstack([faces, faces + len(uv)])
+    labels = np.repeat([0, 1], len(faces))
+    factor = horizontal_stretch(V, F, labels, [0.0, 1.0, 0.0])
+    height = V[F].mean(axis=1)[:, 1]
+    top, hem = (labels == 0) & (height > 550), (labels == 0) & (height < 50)
+    assert factor[top].mean() == pytest.approx(1.19, abs=0.02) and factor[hem].mean() == pytest.approx(1.01, abs=0.02)
+    # The same two panels taken for a left/right pair are narrowed alike.
+    paired = horizontal_stretch(V, F, labels, [0.0, 1.0, 0.0], mirror={0: 1, 1: 0})
+    assert np.allclose(paired[labels == 0].mean(), paired[labels == 1].mean())
+
+
+def test_a_panel_lying_flat_across_up_flattens_as_it_is():
+    # A lid lying in the horizontal plane beside an upright piece: up has no direction
+    # in its plane, so it has no "around" to narrow.
+    uv, faces = grid(12, 12)
+    lid = np.column_stack([uv[:, 0] * 300.0 + 600.0, np.full(len(uv), 600.0), uv[:, 1] * 300.0])
+    upright = np.column_stack([uv * [400.0, 600.0], np.zeros(len(uv))])
+    g = Garment(
+        np.vstack([upright, lid]),
+        np.vstack([faces, faces + len(uv)]),
+        labels=np.repeat([0, 1], len(faces)),
+        label_names=("upright", "lid"),
+        units="mm",
+    )
+    system = prepare(g)
+    pattern = to_pattern(system, run(system, Weights(), Toggles()), Weights(), Toggles())
+    lid_piece = next(p for p in pattern.pieces if p.name == "lid")
+    X = lid_piece.vertices[lid_piece.faces]
+    assert np.all(np.isfinite(X))
+    # Its triangles as they are in 3D (the square may lie at any angle: it has no up).
+    edges = np.linalg.norm(X[:, [1, 2, 0]] - X, axis=2)
+    P = g.vertices[lid_piece.vertex_ids[lid_piece.faces]]
+    assert np.allclose(edges, np.linalg.norm(P[:, [1, 2, 0]] - P, axis=2), rtol=0.01)
+
+
 def _tight_corpus_garments(limit: int):
     """The smallest corpus garments whose true waistband the drape stretched by over 5 % around the body."""
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus

@@ -66,6 +66,28 @@ def test_true_seam_lines_is_on_by_default_and_reaches_the_preparation(flat_windo
     assert w.session.frame.metrics["truing"] is not None
 
 
+def test_stretch_prior_is_on_by_default_and_reaches_the_preparation(flat_window, qtbot):
+    w = flat_window
+    box = w.flat_panel.toggles["stretch_prior"]
+    assert box.isChecked() and w.session.frame.pattern.extra["stretch_prior"]  # every piece's narrowing
+    with qtbot.waitSignal(w.flatten_done, timeout=180000):
+        box.setChecked(False)
+    w.wait_idle(60)
+    assert w.session.frame.pattern.extra["stretch_prior"] == {}  # prepared again, the drape as it is
+    box.setChecked(True)
+    w.wait_idle(120)
+    assert w.session.frame.pattern.extra["stretch_prior"]
+
+
+def test_projects_saved_before_the_stretch_prior_reopen_without_it():
+    from garment_studio.app.core_bridge import FlattenSettings
+
+    old = FlattenSettings.from_json({"toggles": {"boundary_straight": True, "true_seams": True}})
+    assert old.toggle["stretch_prior"] is False
+    assert FlattenSettings.from_json({}).toggle["stretch_prior"] is True
+    assert FlattenSettings.from_json(FlattenSettings().to_json()).toggle["stretch_prior"] is True
+
+
 def test_weight_slider_reoptimises_and_metrics_update(flat_window, qtbot, screenshots):
     w = flat_window
     row = w.flat_panel.weights["w_stretch"]
