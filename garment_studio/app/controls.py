@@ -230,7 +230,8 @@ class FlattenPanel(QtWidgets.QGroupBox):
                     "Where the mesh shows the drape stretched a panel around the body (its\n"
                     "triangles wider than the garment's loosest panels'), cut the piece that much\n"
                     "narrower, as its pattern was: a waistband stretched around the waist comes\n"
-                    "out shorter.  Meshes with even triangles in 3D (scans, remeshes) get none."
+                    "out shorter, and the stretch map shows it stretched on the body.\n"
+                    "Meshes with even triangles in 3D (scans, remeshes) get little."
                 )
             box.toggled.connect(lambda on, n=name: self._emit(self.settings.with_toggle(n, on)))
             form.addRow(box)
