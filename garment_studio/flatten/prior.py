@@ -30,7 +30,9 @@ import numpy as np
 
 # The garment's unstretched triangle size: this area-weighted quantile of the
 # panels' triangle sizes (most garments have loose panels: skirts, sleeves, legs).
-# Corpus, mean truth rms over all panels: 7.92 mm without the prior; 7.03 at 0.25.
+# Corpus, mean truth rms over all panels: 7.92 mm without the prior; 7.03 / 7.05 / 7.09
+# mm at 0.1 / 0.25 / 0.4 (the lower, the more every panel is taken for stretched, noise
+# on an evenly meshed scan included).
 REFERENCE_QUANTILE = 0.25
 # No panel is taken to be stretched by more than this (the corpus's largest: 1.28).
 MAX_STRETCH = 1.35
