@@ -683,6 +683,9 @@ def _metric_row(name: str, m: dict) -> dict:
         "D": m.get("D", float("nan")),
         "shear°": m.get("shear_mean_deg", float("nan")),
         ">5%": m.get("outside_5pct", float("nan")),
+        # The stretch prior's narrowing: D and ">5%" are against the drape, which it
+        # takes to be stretched by this much around the body (pieces only).
+        **({"narrowed %": m["stretch_prior"] - 1.0} if "stretch_prior" in m else {}),
         "straight mm": m.get("straightness_max_mm", 0.0),
         "spline mm": m.get("spline_max_mm", 0.0),
         "flipped": m.get("flipped", 0),

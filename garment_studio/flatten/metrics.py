@@ -276,6 +276,9 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
             "shear_mean_deg": float(np.sum(w[good] * shear[good])),
             "shear_max_deg": float(np.max(shear[good])) if np.any(good) else float("nan"),
             "outside_5pct": outside,
+            # How much narrower than the drape around the body the stretch prior cut it
+            # (flatten.prior; 1: not at all).  D and the stretches are against the drape.
+            "stretch_prior": float(pattern.extra.get("stretch_prior", {}).get(p.name, 1.0)),
             "flipped": flipped_faces(X, p.faces),
             "self_intersects": bool(outline_self_intersects(X[p.outline()])) if len(p.segments) else None,
             "segments": {},

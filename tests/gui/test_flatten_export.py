@@ -70,6 +70,9 @@ def test_stretch_prior_is_on_by_default_and_reaches_the_preparation(flat_window,
     w = flat_window
     box = w.flat_panel.toggles["stretch_prior"]
     assert box.isChecked() and w.session.frame.pattern.extra["stretch_prior"]  # every piece's narrowing
+    # The metrics table shows it beside D, which is against the drape.
+    narrowed = {r["panel"]: r["narrowed %"] for r in w.session.frame.metrics["rows"] if "narrowed %" in r}
+    assert narrowed == pytest.approx({k: v - 1.0 for k, v in w.session.frame.pattern.extra["stretch_prior"].items()})
     with qtbot.waitSignal(w.flatten_done, timeout=180000):
         box.setChecked(False)
     w.wait_idle(60)
