@@ -103,22 +103,29 @@ def horizontal_stretch(
     cum = np.cumsum(weight[order]) / weight.sum()
     reference = sizes[order[min(int(np.searchsorted(cum, REFERENCE_QUANTILE)), len(order) - 1)]]
     height = V[F].mean(axis=1) @ up
-    fitted_labels = {int(labels[f[0]]) for f, _, _ in panels}
-    mirror = {int(k): int(v) for k, v in (mirror or {}).items() if int(v) in fitted_labels}
+    # Every panel with its mirror image: one fit, each half about its own mean height
+    # (a raised arm's sleeve is narrowed like the other, not by a line through both).
+    mirror = {int(k): int(v) for k, v in (mirror or {}).items()}
     done = set()
-    for label in sorted(fitted_labels):
+    for label in np.unique(labels[labels >= 0]).tolist():
         if label in done:
             continue
-        group = [label] + ([mirror[label]] if label in mirror and mirror[label] != label else [])
+        group = [label] + ([mirror[label]] if mirror.get(label, label) != label else [])
         done.update(group)
         f = np.flatnonzero(np.isin(labels, group) & ok)
         w = area[f]
+        if len(f) < MIN_FACES * len(group) or w.sum() <= 0:
+            continue
+        centre = {
+            g: np.average(height[f][labels[f] == g], weights=w[labels[f] == g]) for g in group if np.any(labels[f] == g)
+        }
         stretch = np.sqrt(across[f] / 1.5) / reference
-        centre = np.average(height[f], weights=w)
-        A = np.column_stack([np.ones(len(f)), height[f] - centre])
+        A = np.column_stack([np.ones(len(f)), height[f] - np.array([centre[g] for g in labels[f]])])
         sw = np.sqrt(w)
         coef = np.linalg.lstsq(A * sw[:, None], stretch * sw, rcond=None)[0]
         # Every face of the panels, the ones flat across up included.
-        whole = np.flatnonzero(np.isin(labels, group))
-        out[whole] = np.clip(coef[0] + coef[1] * (height[whole] - centre), 1.0, MAX_STRETCH)
+        for g in group:
+            whole = np.flatnonzero(labels == g)
+            if g in centre:
+                out[whole] = np.clip(coef[0] + coef[1] * (height[whole] - centre[g]), 1.0, MAX_STRETCH)
     return out

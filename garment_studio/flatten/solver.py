@@ -445,10 +445,11 @@ def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray, narrow=None)
         axis, factor = narrow
         a = np.column_stack([x @ axis, y @ axis])
         length = np.linalg.norm(a, axis=1)
-        # A face lying flat across the axis has no "around": its rest triangle is the 3D one.
+        # A face lying flat across the axis has no "around": its rest triangle is the 3D
+        # one, and faces nearly so are narrowed less (no jump between neighbours).
         flat = length < 0.1
         a = np.where(flat[:, None], [1.0, 0.0], a / np.maximum(length, 1e-300)[:, None])
-        factor = np.where(flat, 1.0, factor)
+        factor = 1.0 + (factor - 1.0) * np.clip((length - 0.1) / 0.2, 0.0, 1.0)
         b = np.column_stack([-a[:, 1], a[:, 0]])
         # Rest edges E' = T E with T = a a^T + b b^T / factor, so D' = D T^-1.
         T_inv = a[:, :, None] * a[:, None, :] + factor[:, None, None] * b[:, :, None] * b[:, None, :]
@@ -587,9 +588,10 @@ def prepare(
     narrow = None
     if stretch_prior:
         from garment_studio.flatten.prior import horizontal_stretch
-        from garment_studio.pattern.labels import mirror_label
+        from garment_studio.pattern.labels import canonical_label, mirror_label
 
-        label_of = {name: int(pb.label) for name, pb in match.panels.items()}
+        # Left and right panels by their canonical names (a file's pant_f_l is pants_front_left).
+        label_of = {canonical_label(name, warn=False): int(pb.label) for name, pb in match.panels.items()}
         mirror = {label_of[n]: label_of[mirror_label(n)] for n in label_of if mirror_label(n) in label_of}
         narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up, mirror)
 

@@ -75,9 +75,23 @@ def test_the_narrowing_follows_the_height_and_mirrored_panels_share_it():
     height = V[F].mean(axis=1)[:, 1]
     top, hem = (labels == 0) & (height > 550), (labels == 0) & (height < 50)
     assert factor[top].mean() == pytest.approx(1.19, abs=0.02) and factor[hem].mean() == pytest.approx(1.01, abs=0.02)
-    # The same two panels taken for a left/right pair are narrowed alike.
-    paired = horizontal_stretch(V, F, labels, [0.0, 1.0, 0.0], mirror={0: 1, 1: 0})
-    assert np.allclose(paired[labels == 0].mean(), paired[labels == 1].mean())
+    # A left and a right panel whose triangles read 1.1 and 1.2 are narrowed alike, by
+    # their mean, each about its own height (the right one hangs 300 mm lower).
+    halves = [
+        np.column_stack([uv * [400.0 * k, 600.0] + [800.0 * i, -300.0 * i], np.zeros(len(uv))])
+        for i, k in enumerate((1.1, 1.2))
+    ]
+    V2 = np.vstack([loose, *halves])
+    F2 = np.vstack([faces + k * len(uv) for k in range(3)])
+    labels2 = np.repeat([0, 1, 2], len(faces))
+    alone = horizontal_stretch(V2, F2, labels2, [0.0, 1.0, 0.0])
+    paired = horizontal_stretch(V2, F2, labels2, [0.0, 1.0, 0.0], mirror={1: 2, 2: 1})
+    assert alone[labels2 == 1].mean() == pytest.approx(1.1, abs=0.01) and alone[labels2 == 2].mean() == pytest.approx(
+        1.2, abs=0.01
+    )
+    assert np.allclose(paired[labels2 == 1], paired[labels2 == 2]) and paired[labels2 == 1].mean() == pytest.approx(
+        1.15, abs=0.01
+    )
 
 
 def test_a_panel_lying_flat_across_up_flattens_as_it_is():
@@ -153,3 +167,29 @@ def test_corpus_waistbands_the_drape_stretched_come_out_nearer_their_patterns():
                 bands[False].append(rms[False][k])
         assert np.mean(list(rms[True].values())) <= np.mean(list(rms[False].values())) + 0.05, cg.name
     assert bands[True] and np.mean(bands[True]) < 0.7 * np.mean(bands[False])
+
+
+def test_prepare_pairs_left_and_right_by_their_canonical_names_and_keeps_the_weights_normalised():
+    # GarmentCode's own names (pant_b_l / pant_b_r: the backs of a pair of trousers),
+    # one read 1.1 and the other 1.2 wider than the loose waistband's triangles.
+    uv, faces = grid(12, 18)
+    parts = [
+        np.column_stack([uv * [400.0 * k, 600.0] + [900.0 * i, 0.0], np.zeros(len(uv))])
+        for i, k in enumerate((1.0, 1.1, 1.2))
+    ]
+    g = Garment(
+        np.vstack(parts),
+        np.vstack([faces + k * len(uv) for k in range(3)]),
+        labels=np.repeat([0, 1, 2], len(faces)),
+        label_names=("wb_front", "pant_b_l", "pant_b_r"),
+        units="mm",
+    )
+    system = prepare(g)
+    narrowed = sorted(system.cache["stretch_prior"].values())
+    assert narrowed[0] == pytest.approx(1.0) and narrowed[1] == pytest.approx(narrowed[2]) == pytest.approx(
+        1.15, abs=0.01
+    )
+    # Each panel's stretch weights sum to 1 however much it is narrowed: the weights
+    # mean the same on every piece.
+    sums = np.bincount(system.face_panel, weights=system.face_weight)
+    assert np.allclose(sums, 1.0)
