@@ -588,11 +588,8 @@ def prepare(
     narrow = None
     if stretch_prior:
         from garment_studio.flatten.prior import horizontal_stretch
-        from garment_studio.pattern.labels import canonical_label, mirror_label
 
-        # Left and right panels by their canonical names (a file's pant_f_l is pants_front_left).
-        label_of = {canonical_label(name, warn=False): int(pb.label) for name, pb in match.panels.items()}
-        mirror = {label_of[n]: label_of[mirror_label(n)] for n in label_of if mirror_label(n) in label_of}
+        mirror = {int(match.panels[a].label): int(match.panels[b].label) for a, b in _mirror_of(match.panels).items()}
         narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up, mirror)
 
     def build(name, *args):
@@ -902,13 +899,21 @@ def _split_partners(panels: list) -> None:
             q.segments[i : i + 1] = parts
 
 
+def _mirror_of(names) -> dict:
+    """{name: the name of its mirror-image panel} among ``names``, matched by canonical
+    labels (a file's pant_b_l is pants_back_left, whose mirror is pants_back_right)."""
+    from garment_studio.pattern.labels import canonical_label, mirror_label
+
+    by_label = {canonical_label(n, warn=False): n for n in names}
+    return {n: by_label[m] for label, n in by_label.items() if (m := mirror_label(label)) in by_label}
+
+
 def _unmirrored_darts(garment, panels: dict, closing: dict) -> dict:
     """``{panel: (points, problems)}``: the open darts (those not in ``closing``) of a
     left or right panel whose mirror panel opens none at the mirror image of its point
     (within DART_MIRROR_TOLERANCE of the garment's diagonal): a pair of pieces cut as
     mirror images must have the same darts (pants_1004_001's backs: one dart opened on
     the left, none on the right, and the pair no longer mirrored each other)."""
-    from garment_studio.pattern.labels import mirror_label
     from garment_studio.segment.features import garment_frame
 
     V = garment.vertices * garment.mm_per_unit
@@ -921,8 +926,9 @@ def _unmirrored_darts(garment, panels: dict, closing: dict) -> dict:
         return [int(a.verts[-1]) for a, _ in _dart_pairs(p) if int(a.verts[-1]) not in shut]
 
     out = {}
+    mirror = _mirror_of(panels)
     for name, p in panels.items():
-        other = panels.get(mirror_label(name) or "")
+        other = panels.get(mirror.get(name, ""))
         if other is None:
             continue
         mine = points(p)

@@ -193,3 +193,15 @@ def test_prepare_pairs_left_and_right_by_their_canonical_names_and_keeps_the_wei
     # mean the same on every piece.
     sums = np.bincount(system.face_panel, weights=system.face_weight)
     assert np.allclose(sums, 1.0)
+
+
+def test_left_and_right_panels_are_found_by_their_canonical_names():
+    from garment_studio.flatten.solver import _mirror_of
+
+    names = ["pant_b_l", "pant_b_r", "wb_front", "torso_front_left", "torso_front_right", "left_sleeve_f"]
+    assert _mirror_of(names) == {
+        "pant_b_l": "pant_b_r",
+        "pant_b_r": "pant_b_l",
+        "torso_front_left": "torso_front_right",
+        "torso_front_right": "torso_front_left",
+    }
