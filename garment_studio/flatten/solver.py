@@ -83,8 +83,13 @@ DEGENERATE_AREA = 1e-10
 # stay open; the true patterns' darts open 7-15 degrees.  At 2 degrees, the backs of
 # pants_1004_001 and pants_1005_001 kept darts opening 3.1-3.7 degrees and their
 # outlines crossed themselves.  The 21 pieces with open darts: truth rms 8.28 -> 5.99
-# mm (20 nearer), D 0.0151 -> 0.0109; none crosses itself or flips a triangle.
-DART_MIN_OPENING = np.deg2rad(4.0)
+# mm (20 nearer), D 0.0151 -> 0.0109; none crosses itself or flips a triangle.  The
+# stretch prior opens the darts wider (the drape's stretch at the waist hid them:
+# pants_2002_001's backs 0.1-2.4 -> 1.3-3.8 degrees, the true ones 9-10), and at 3
+# degrees 35 darts stay open instead of 29, 34 on a true dart line, no outline crosses
+# itself, mean truth rms 7.05 -> 7.01 mm; the remeshed copies open the same 4 (at
+# 2.5 degrees 39 open, one closing to a 0.3 degree sliver in the constrained solve).
+DART_MIN_OPENING = np.deg2rad(3.0)
 # A dart of a left or right panel stays open only where the mirror panel opens one
 # within this share of the garment's diagonal of its point's mirror image.
 DART_MIRROR_TOLERANCE = 0.03
