@@ -19,9 +19,12 @@ against the drape): the estimate around the body correlates 0.86 with the truth
 and is 1.6 % off on average (2.5 % without it). Up and down it correlates 0.15 and
 would be worse than nothing, so the prior narrows only around the body.
 
-A mesh whose triangles are even in 3D (an isotropic remesh, a scan) shows no
-stretch and gets none. A panel meshed coarser than the rest on purpose would be
-taken for stretched: ``prepare(..., stretch_prior=False)`` turns the prior off.
+A mesh whose triangles are even in 3D (an isotropic remesh, a scan) shows little
+stretch and gets little: on isotropic remeshes of the corpus, 18 % of the panels
+read more than 1.02, the most (1.22) a narrow waistband whose remeshed rows stay
+long (its true stretch: 1.25).  A panel meshed coarser than the rest on purpose
+would be taken for stretched: ``prepare(..., stretch_prior=False)`` turns the
+prior off.
 """
 
 from __future__ import annotations
