@@ -651,33 +651,26 @@ def run(args) -> int:
             out.append(
                 f"- D over libigl ARAP's D per panel: median {np.median(D_ratio):.2f}, 90th percentile {np.percentile(D_ratio, 90):.2f}"
             )
-            garment_ratio = [
-                (
-                    r["rows"]["ours, constraints on"][1]["total"]["D"]
-                    / r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"],
-                    r["name"],
-                )
-                for r in rows
-                if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0
-            ]
-            if garment_ratio:
+            with_arap = [r for r in rows if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0]
+            if with_arap:
 
-                def over_arap(key):
+                def over_arap(D_of):
                     ratios = [
-                        (r[key] / r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"], r["name"])
-                        for r in rows
-                        if r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"] > 0
+                        (D_of(r) / r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["D"], r["name"])
+                        for r in with_arap
                     ]
                     worst = max(ratios)
                     return f"median {np.median([g for g, _ in ratios]):.2f}, worst {worst[0]:.2f} ({worst[1]})"
 
-                for r in rows:
-                    r["D_plain"] = r["rows"]["ours, no stretch prior"][1]["total"]["D"]
-                    r["D_on"] = r["rows"]["ours, constraints on"][1]["total"]["D"]
+                def total_D(method):
+                    return lambda r: r["rows"][method][1]["total"]["D"]
+
                 out.append(
-                    f"- D over libigl ARAP's D per garment (target: at most 2), against the drape: {over_arap('D_on')}; "
-                    f"without the stretch prior {over_arap('D_plain')}; against the rest triangles the prior sets "
-                    f"{over_arap('D_rest')}; the true patterns' own D against their drapes {over_arap('D_truth')}"
+                    "- D over libigl ARAP's D per garment (target: at most 2), against the drape: "
+                    f"{over_arap(total_D('ours, constraints on'))}; without the stretch prior "
+                    f"{over_arap(total_D('ours, no stretch prior'))}; against the rest triangles the prior sets "
+                    f"{over_arap(lambda r: r['D_rest'])}; the true patterns' own D against their drapes "
+                    f"{over_arap(lambda r: r['D_truth'])}"
                 )
             both = [p for p in allp if np.isfinite(p["plain"])]
             if both:

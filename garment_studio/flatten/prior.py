@@ -39,6 +39,9 @@ import numpy as np
 REFERENCE_QUANTILE = 0.25
 # No panel is taken to be stretched by more than this (the corpus's largest: 1.28).
 MAX_STRETCH = 1.35
+# A face whose plane the up axis crosses this steeply (its in-plane projection shorter
+# than this) lies flat across up: it has no "around" and is not narrowed.
+FLAT_ACROSS_UP = 0.1
 # Panels with fewer faces get no prior: too few triangles to average the mesher's
 # own variation out.
 MIN_FACES = 30
@@ -53,7 +56,7 @@ def _edge_extents(vertices: np.ndarray, faces: np.ndarray, up: np.ndarray):
     n = n / np.maximum(2.0 * area, 1e-300)[:, None]
     along = up[None, :] - (n @ up)[:, None] * n
     length = np.linalg.norm(along, axis=1)
-    ok = (area > 0) & (length > 0.1)  # a face lying flat across up has no "around"
+    ok = (area > 0) & (length > FLAT_ACROSS_UP)
     along = along / np.maximum(length, 1e-300)[:, None]
     across = np.cross(along, n)
     ext_across = np.zeros(len(faces))

@@ -6,6 +6,7 @@ import numpy as np
 
 from garment_studio.flatten import bspline
 from garment_studio.flatten.pattern_file import Pattern, Piece, Seam, Segment
+from garment_studio.flatten.solver import _dart_pairs
 
 
 def _grain_line(X: np.ndarray) -> np.ndarray:
@@ -114,12 +115,7 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
         pieces=tuple(pieces),
         seams=tuple(seams),
         # The darts flattening opened (flatten.darts): their legs, in outline order.
-        darts=tuple(
-            (p.name, (a.name, b.name))
-            for p in system.panels
-            for a, b in zip(p.segments, p.segments[1:])
-            if a.dart and b.dart and a.partner == (p.name, b.name)
-        ),
+        darts=tuple((p.name, (a.name, b.name)) for p in system.panels for a, b in _dart_pairs(p)),
         # The pairs the solver holds (a segment cut at dart mouths pairs part by part).
         symmetry=tuple(
             ((system.panels[ia].name, sa.name), (system.panels[ib].name, sb.name), e["inner"])

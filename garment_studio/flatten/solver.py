@@ -67,6 +67,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from garment_studio.flatten import bspline
+from garment_studio.flatten.prior import FLAT_ACROSS_UP, horizontal_stretch
 
 # A boundary deviation of REF_FRACTION * sqrt(panel area) costs as much as a
 # unit strain over the whole panel: stiff, because pattern makers measure
@@ -452,9 +453,9 @@ def _rest_frames(V3: np.ndarray, faces: np.ndarray, up: np.ndarray, narrow=None)
         length = np.linalg.norm(a, axis=1)
         # A face lying flat across the axis has no "around": its rest triangle is the 3D
         # one, and faces nearly so are narrowed less (no jump between neighbours).
-        flat = length < 0.1
+        flat = length < FLAT_ACROSS_UP
         a = np.where(flat[:, None], [1.0, 0.0], a / np.maximum(length, 1e-300)[:, None])
-        factor = 1.0 + (factor - 1.0) * np.clip((length - 0.1) / 0.2, 0.0, 1.0)
+        factor = 1.0 + (factor - 1.0) * np.clip((length - FLAT_ACROSS_UP) / (2 * FLAT_ACROSS_UP), 0.0, 1.0)
         b = np.column_stack([-a[:, 1], a[:, 0]])
         # Rest edges E' = T E with T = a a^T + b b^T / factor, so D' = D T^-1.
         T_inv = a[:, :, None] * a[:, None, :] + factor[:, None, None] * b[:, :, None] * b[:, None, :]
@@ -592,8 +593,6 @@ def prepare(
     mean_area = float(np.mean(garment.face_areas)) * mm * mm if garment.n_faces else 1.0
     narrow = None
     if stretch_prior:
-        from garment_studio.flatten.prior import horizontal_stretch
-
         mirror = {int(match.panels[a].label): int(match.panels[b].label) for a, b in _mirror_of(match.panels).items()}
         narrow = horizontal_stretch(garment.vertices, garment.faces, face_labels, garment.up, mirror)
 
