@@ -56,7 +56,7 @@ CREASE_ANGLE = 1.0
 SEAM_LINE_FACTOR = 0.1
 # Faces within this many rings of a seam line are where refine's ``zone_weight`` applies
 # (more on meshes finer than REFERENCE_FACES, see ring_scale).
-SEAM_LINE_RINGS = 6
+SEAM_LINE_RINGS = 12
 # ... except on the faces of predicted panels smaller than this share of the garment
 # (or with no face farther than SEAM_LINE_RINGS rings from their border).
 SMALL_PANEL_AREA = 0.03
@@ -303,3 +303,23 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     cands = np.intersect1d(present, allowed)
     labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)
     return cols[one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)]
+
+
+def seam_line_fit(labels: np.ndarray, graph) -> tuple[float, float]:
+    """How well a labelling's boundaries follow the mesh's own seam lines.
+
+    Returns ``(precision, recall)``: the share of the boundary length that runs on
+    seam lines (see mesh.topology.seam_line_edges), and the share of the seam
+    lines' length that a boundary runs on; ``(0, 0)`` where the mesh shows no
+    seam lines (scans, remeshed copies, meshes without ``pair_continuation``).
+    """
+    if graph.pair_continuation is None or not len(graph.pairs):
+        return 0.0, 0.0
+    on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+    boundary = labels[graph.pairs[:, 0]] != labels[graph.pairs[:, 1]]
+    length = graph.pair_length
+    line_length, boundary_length = float(length[on_line].sum()), float(length[boundary].sum())
+    if line_length <= 0 or boundary_length <= 0:
+        return 0.0, 0.0
+    both = float(length[on_line & boundary].sum())
+    return both / boundary_length, both / line_length

@@ -214,9 +214,9 @@ def test_ring_counts_keep_their_width_on_finer_meshes(monkeypatch):
     g = seamed_sheet(240)
     graph = face_pairs(g.with_labels(None, ()))
     assert abs(graphcut.ring_scale(graph.area) - np.sqrt(2 * 240**2 / graphcut.REFERENCE_FACES)) < 0.05
-    # The network's boundary 0.03 right of the seam (0.9 columns of the 30 x 30 sheet,
-    # 7.2 of this one), fairly sure of it: the snapping must reach as far on the cloth.
-    predicted = (g.face_centroids[:, 0] > 0.53).astype(int)
+    # The network's boundary 0.05 right of the seam (1.5 columns of the 30 x 30 sheet,
+    # 12 of this one), fairly sure of it: the snapping must reach as far on the cloth.
+    predicted = (g.face_centroids[:, 0] > 0.55).astype(int)
     prob = np.eye(2)[predicted] * 0.8 + 0.1
     kw = dict(rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
     between = np.sum(predicted != g.labels)
@@ -246,3 +246,22 @@ def test_straight_chains_of_a_regular_lattice_are_no_seam_lines(monkeypatch):
     # Taken for seam lines without the lattice rule.
     monkeypatch.setattr(features, "_without_lattice_chains", lambda continuation, topo, n: continuation)
     assert lines_in_patch().mean() > 0.2
+
+
+def test_seam_line_fit_measures_boundaries_on_seam_lines():
+    from garment_studio.mesh.procedural import seamed_sheet
+    from garment_studio.segment.graphcut import seam_line_fit
+
+    g = seamed_sheet()
+    graph = face_graph_features(g.with_labels(None, ()))
+    truth = np.asarray(g.labels)
+    precision, recall = seam_line_fit(truth, graph)
+    # (the seam line stops a few faces short of the hems, where its chain ends)
+    assert precision > 0.7 and recall > 0.85
+    # The same two panels with the boundary two face columns off the seam: none of it on a seam line.
+    shifted = (g.face_centroids[:, 0] > 0.5 + 2 / 30).astype(int)
+    assert seam_line_fit(shifted, graph) == (0.0, 0.0)
+    # No boundary, or a mesh without seam lines: no evidence either way.
+    assert seam_line_fit(np.zeros_like(truth), graph) == (0.0, 0.0)
+    flat = face_graph_features(grid())
+    assert seam_line_fit((flat.node[:, 0] > 0).astype(int), flat) == (0.0, 0.0)

@@ -371,3 +371,23 @@ def test_a_mesh_past_the_face_limit_is_refused_with_a_message(skirt, monkeypatch
     seg = core.Segmentation(np.asarray(skirt.labels), tuple(skirt.label_names))
     with pytest.raises(infer.SegmentationError, match="refinement stops at.*decimate the mesh first"):
         core.refine(skirt, seg)
+
+
+@pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+def test_held_out_tops_and_dresses_are_told_apart():
+    """Tops and dresses both have four boundary loops; the garment-type head took the
+    held-out tunic (a sleeveless top as long as a dress) for a dress, and the mesh's
+    seam lines overrule it (infer.SEAM_EVIDENCE_PRECISION).  A type the user gives
+    is not second-guessed."""
+    from garment_studio.mesh.garment import Garment
+    from garment_studio.segment.infer import segment
+
+    held_out = [cg for cg in iter_corpus(split="test") if cg.category in ("tshirt", "dress")]
+    if not held_out:
+        pytest.skip("no held-out top or dress in the corpus")
+    for cg in held_out:
+        g = cg.load(labels=False)
+        result = segment(Garment(vertices=g.vertices, faces=g.faces, units=g.units))
+        assert result.category == cg.category, (cg.name, result.notes)
+        other = "dress" if cg.category == "tshirt" else "tshirt"
+        assert segment(g, category=other).category == other
