@@ -376,6 +376,13 @@ def _plain_note(note: str) -> str:
             f"The model is unsure what kind of garment this is ({m.group(1)}). "
             "If the likeliest type is wrong, choose the garment type and segment again."
         )
+    m = re.match(r"the network took this for a (\S+), but the mesh's seam lines fit a (\S+)'s panels", text)
+    if m:
+        return (
+            f"The model took this for a {m.group(1)}, but the seams of the mesh match the panels of a "
+            f"{m.group(2)} far better, so it was segmented as a {m.group(2)}. "
+            "If that is wrong, choose the garment type and segment again."
+        )
     m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)
     if m:
         return (

@@ -4,10 +4,14 @@
 stop between yields); :func:`segment` runs it to the end.
 
 Class restriction: with a template, only the canonical labels of its panels;
-without one, the garment type is the network's garment-type head's choice
-among the training-corpus categories (tshirt, dress, skirt, pants), and the
-classes are restricted to that category's classes (``category_classes`` in
-the model card: the union of the panel labels seen per category in training).
+with a garment type given, that type's classes (``category_classes`` in the
+model card: the union of the panel labels seen per type in training).  Without
+either, the type is detected among the training-corpus types (tshirt, dress,
+skirt, pants): the number of major boundary loops rules types out, the
+network's garment-type head weighs the rest (an unsure head mixes the types'
+classes, see :func:`restrict`), and after the graph cut another type with the
+same loop count replaces the head's choice where the mesh's own seam lines fit
+its panels far better (see SEAM_EVIDENCE_PRECISION).
 """
 
 from __future__ import annotations
@@ -65,11 +69,12 @@ NETWORK_ZONE_RINGS = 16
 NETWORK_ZONE_WEIGHT = 0.06
 # Below this probability of the detected garment type, the result says so.
 UNSURE_TYPE = 0.8
-# A garment type that the boundary-loop count allows but the network's type head
-# ruled out replaces the head's choice when the mesh's own seam lines show its
-# panels: its labelling's boundaries lie on seam lines for at least this share of
-# their length, they run along at least SEAM_EVIDENCE_RECALL of the seam lines, and
-# its F1 of the two beats the head's choice by SEAM_EVIDENCE_GAIN.  The head took
+# Another garment type with the boundary-loop count of the garment (a top for a
+# dress) replaces the network head's choice when the mesh's own seam lines show
+# its panels: its graph-cut labelling's boundaries lie on seam lines for at least
+# this share of their length, they run along at least SEAM_EVIDENCE_RECALL of the
+# seam lines, and its F1 of the two beats the head's choice's by SEAM_EVIDENCE_GAIN
+# (the best such type wins).  The head took
 # the held-out tunic tshirt_2003_001 (a top as long as a dress) for a dress at
 # 100 %; a dress's labelling put its waist across the torso panels, off the seams
 # (precision 0.47, recall 0.72), a top's ran on them (0.78, 1.00).  Dresses whose
@@ -99,9 +104,11 @@ class SegmentationResult:
     category : str
         Detected or template garment category.
     timings : dict
-        Seconds spent in ``features``, ``network``, ``graphcut``.
+        Seconds spent in ``features``, ``network``, ``graphcut`` (the graph cuts of
+        the other garment types tried against the seam lines included).
     notes : tuple of str
-        Warnings worth showing (low confidence, decimated input).
+        Warnings worth showing (unsure or overruled garment type, low confidence,
+        decimated input).
     """
 
     labels: np.ndarray
@@ -217,16 +224,16 @@ def _run_network(net, graph):
         return prob, cat
 
 
-def loop_fits(card: dict, graph) -> np.ndarray:
+def loop_fits(card: dict, graph) -> np.ndarray | None:
     """(len(categories),) bool: the garment types whose training garments had as many
     major boundary loops as this one (skirt 2, pants 3, tops and dresses 4 in the
-    corpus); all where the count or the card's record of it is unknown."""
-    cats = card["categories"]
+    corpus); None where the count is unknown, the card has no record of it, or no
+    training garment had it."""
     loops_seen = card.get("category_loops", {})
     loops = getattr(graph, "loops", -1)
-    fits = np.array([loops in loops_seen.get(c, []) for c in cats])
+    fits = np.array([loops in loops_seen.get(c, []) for c in card["categories"]])
     if loops < 0 or not loops_seen or not fits.any():
-        return np.ones(len(cats), dtype=bool)
+        return None
     return fits
 
 
@@ -236,7 +243,7 @@ def garment_type_weights(card: dict, graph, category_prob) -> np.ndarray:
     weights = np.asarray(category_prob, dtype=np.float64).copy()
     # Topological evidence: the number of major boundary loops rules garment types out.
     fits = loop_fits(card, graph)
-    if not fits.all():
+    if fits is not None:
         weights = np.where(fits, weights, 0.0)
         weights = weights / weights.sum() if weights.sum() > 0 else fits / fits.sum()
     return weights
@@ -308,7 +315,8 @@ def segment_garment(
         Restrict the classes to the panels of this template (a Template, a
         built-in template name or a template file); None detects the garment type.
     refine : bool
-        Run the graph-cut boundary refinement.
+        Run the graph-cut boundary refinement (without it, the garment type is
+        the network's: the seam-line check needs the cut's boundaries).
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
     mirror_average : bool
@@ -389,34 +397,42 @@ def segment_garment(
     yield {"stage": "graphcut", "fraction": 0.7}
     t = time.perf_counter()
     labels = cut(prob, allowed)
-    if detecting and refine:
-        # The garment types the loop count allows and the head ruled out, tried against
-        # the mesh's seam lines (see SEAM_EVIDENCE_PRECISION); the network's own jagged
-        # boundaries, without the cut, are no evidence.
+    fits = loop_fits(card, graph) if detecting and refine else None
+    if fits is not None:
+        # The other garment types the loop count allows, tried against the mesh's seam
+        # lines (see SEAM_EVIDENCE_PRECISION); the network's own jagged boundaries,
+        # without the cut, are no evidence, and where the loop count is unknown the
+        # head's choice stands.
         from garment_studio.segment.graphcut import seam_line_fit
 
         def f1(fit):
             precision, recall = fit
             return 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
 
-        network_type, chosen_fit = category, seam_line_fit(labels, cut_graph)
-        for other in np.array(card["categories"])[loop_fits(card, graph)]:
-            if other == network_type:
+        network_type = category
+        bar = SEAM_EVIDENCE_GAIN * f1(seam_line_fit(labels, cut_graph))
+        for other in np.array(card["categories"])[fits]:
+            other = str(other)
+            if other == network_type or other not in card.get("category_classes", {}):
                 continue
-            other_prob, other_allowed, _ = restrict(raw, card, graph, category=str(other))
+            other_prob, other_allowed, _ = restrict(raw, card, graph, category=other)
             other_prob = full_resolution(other_prob)
             other_labels = cut(other_prob, other_allowed)
             fit = seam_line_fit(other_labels, cut_graph)
-            if (
-                fit[0] >= SEAM_EVIDENCE_PRECISION
-                and fit[1] >= SEAM_EVIDENCE_RECALL
-                and f1(fit) > SEAM_EVIDENCE_GAIN * f1(chosen_fit)
-            ):
-                prob, allowed, category, labels, chosen_fit = other_prob, other_allowed, str(other), other_labels, fit
+            if fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= SEAM_EVIDENCE_RECALL and f1(fit) > bar:
+                prob, allowed, category, labels, bar, share = (
+                    other_prob,
+                    other_allowed,
+                    other,
+                    other_labels,
+                    f1(fit),
+                    fit[0],
+                )
         if category != network_type:
+            notes[:] = [n for n in notes if not n.startswith("unsure of the garment type")]
             notes.append(
                 f"the network took this for a {network_type}, but the mesh's seam lines fit a {category}'s panels "
-                f"({100 * chosen_fit[0]:.0f} % of the boundaries on seam lines): segmented as a {category}; "
+                f"({100 * share:.0f} % of the boundaries on seam lines): segmented as a {category}; "
                 "choose the type if this is wrong"
             )
     timings["graphcut"] = time.perf_counter() - t

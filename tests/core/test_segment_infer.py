@@ -391,3 +391,47 @@ def test_held_out_tops_and_dresses_are_told_apart():
         assert result.category == cg.category, (cg.name, result.notes)
         other = "dress" if cg.category == "tshirt" else "tshirt"
         assert segment(g, category=other).category == other
+
+
+def test_seam_lines_overrule_the_garment_type_head(monkeypatch):
+    """Two garment types with the same loop count: the head is sure of 'x', whose panels
+    split the seamed sheet top from bottom, across no seam; 'y' splits it along its seam
+    line.  The cut's labelling for 'y' follows the seam, so 'y' wins, with a note."""
+    from garment_studio.mesh.procedural import seamed_sheet
+    from garment_studio.segment import infer
+    from garment_studio.segment.features import face_graph_features
+
+    sheet = seamed_sheet()
+    truth = np.asarray(sheet.labels)
+    geometry = sheet.with_labels(None, ())
+    cen = geometry.face_centroids
+    loops = face_graph_features(geometry).loops
+    card = {
+        "classes": ["x_top", "x_bottom", "y_left", "y_right"],
+        "categories": ["x", "y"],
+        "category_classes": {"x": ["x_top", "x_bottom"], "y": ["y_left", "y_right"]},
+        "category_loops": {"x": [loops], "y": [loops]},
+    }
+    top = (cen[:, 1] > 0.5).astype(int)
+    prob = np.concatenate([np.eye(2)[top] * 0.8 + 0.1, np.eye(2)[truth] * 0.8 + 0.1], axis=1) / 2
+    monkeypatch.setattr(infer, "get_model", lambda model=None: (None, card))
+    monkeypatch.setattr(
+        infer, "network_probabilities", lambda net, graph, with_category, mirror: (prob.copy(), np.array([1.0, 0.0]))
+    )
+
+    result = infer.segment(geometry)
+    assert result.category == "y"
+    names = np.asarray(result.names)[result.labels]
+    assert np.mean(names == np.array(["y_left", "y_right"])[truth]) > 0.98
+    assert any(
+        n.startswith("the network took this for a x, but the mesh's seam lines fit a y's panels") for n in result.notes
+    )
+    # The head stands: below the evidence bar, without the cut, a type the user gave, an unknown loop count.
+    monkeypatch.setattr(infer, "SEAM_EVIDENCE_PRECISION", 0.8)
+    assert infer.segment(geometry).category == "x"
+    monkeypatch.setattr(infer, "SEAM_EVIDENCE_PRECISION", 0.5)
+    assert infer.segment(geometry, refine=False).category == "x"
+    assert infer.segment(geometry, category="x").category == "x"
+    card.pop("category_loops")
+    result = infer.segment(geometry)
+    assert result.category == "x" and not any("seam lines" in n for n in result.notes)

@@ -9,6 +9,10 @@ from garment_studio.app import core_bridge as core
 UNSURE = "unsure of the garment type (tshirt 55 %, dress 40 %): choose the type if this is wrong"
 LOW = "low confidence (mean 0.41): this may not be a tshirt or a garment like those the model was trained on"
 DECIMATE = "could not decimate the mesh for the network (the fork timed out); ran it on all faces"
+OVERRULED = (
+    "the network took this for a dress, but the mesh's seam lines fit a tshirt's panels "
+    "(78 % of the boundaries on seam lines): segmented as a tshirt; choose the type if this is wrong"
+)
 
 
 def test_model_result_notes_reach_the_app_segmentation():
@@ -24,12 +28,16 @@ def test_model_result_notes_reach_the_app_segmentation():
 
 
 def test_notes_in_plain_words():
-    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened")]
+    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED)]
     assert words[0].startswith("The model is unsure what kind of garment this is (tshirt 55 %, dress 40 %)")
     assert "choose the garment type and segment again" in words[0]
     assert words[1].startswith("The model is not sure of these labels (mean confidence 0.41): this may not be a tshirt")
     assert "decimate" not in words[2] and "the fork timed out" in words[2] and "every face" in words[2]
     assert words[3] == "Something else happened."
+    assert words[4].startswith(
+        "The model took this for a dress, but the seams of the mesh match the panels of a tshirt"
+    )
+    assert "segmented as a tshirt" in words[4] and "choose the garment type and segment again" in words[4]
 
 
 def test_small_pieces_by_area_and_confidence():
