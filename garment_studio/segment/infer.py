@@ -80,6 +80,9 @@ UNSURE_TYPE = 0.8
 # (precision 0.47, recall 0.72), a top's ran on them (0.78, 1.00).  Dresses whose
 # waist seam is no straight chain of edges (dress_1003_001, dress_1005_004) show
 # the top's labelling only 0.23-0.24 of its boundaries on seam lines: the head stays.
+# The bars were set looking at that held-out tunic, the one garment the rule changes;
+# the other 27 corpus garments and 7 leave-one-design-out folds over the top and
+# dress designs (3-min models) stay as the head has them, but one case is thin evidence.
 SEAM_EVIDENCE_PRECISION = 0.5
 SEAM_EVIDENCE_RECALL = 0.8
 SEAM_EVIDENCE_GAIN = 1.25
