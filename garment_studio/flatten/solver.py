@@ -2186,7 +2186,6 @@ def _open_rings(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.nda
     from garment_studio.flatten.untangle import open_ring
 
     notes = []
-    fits = system.cache.get("solved_fits", {})
     for i, p in enumerate(system.panels):
         X = Z[p.offset + p.outer]
         if i in skip or len(X) < 3 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
@@ -2201,17 +2200,68 @@ def _open_rings(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.nda
         trial[block] = uv
         if _flipped_count(system, trial, i) > flips:
             continue
-        Z = trial
-        for s in p.segments:
-            fit = fits.get((p.name, s.name), {})
-            if s.kind == "curve" and "knots" in fit and s.n_control > 2:
-                P = bspline.fit_clamped(uv[s.verts], fit["t"], fit["knots"])
-                Z[s.cp_offset : s.cp_offset + s.n_control - 2] = P[1:-1]
+        Z = _refit_curves(system, trial, i)
         notes.append(
             f"panel {p.name!r}: its flattened outline wound {np.degrees(span):.0f} degrees round and overlapped "
             f"itself; it was opened to {np.degrees(target):.0f} degrees, {100 * (1 - target / span):.0f} % shorter "
             "round the ring (a gathered edge that the sewn 3D mesh shows shorter than it is cut does this: "
             "check the gathers against the template)"
+        )
+    return Z, notes
+
+
+def _refit_curves(system: System, Z: np.ndarray, i: int) -> np.ndarray:
+    """``Z`` with panel ``i``'s curve control points refitted to its outline as it now
+    lies (after a repair moved outline points), so they stay on their splines."""
+    p = system.panels[i]
+    fits = system.cache.get("solved_fits", {})
+    uv = Z[p.offset : p.offset + p.n]
+    for s in p.segments:
+        fit = fits.get((p.name, s.name), {})
+        if s.kind == "curve" and "knots" in fit and s.n_control > 2:
+            P = bspline.fit_clamped(uv[s.verts], fit["t"], fit["knots"])
+            Z[s.cp_offset : s.cp_offset + s.n_control - 2] = P[1:-1]
+    return Z
+
+
+def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.ndarray, list[str]]:
+    """``Z`` with every panel's local outline folds straightened (see
+    :func:`garment_studio.flatten.untangle.local_folds`), and a note for each panel.
+
+    Where a boundary zig-zags through the triangles (a remeshed or scanned garment's
+    segmentation), a few outline points can fold over their neighbours without any
+    triangle inverting; such a piece cannot be cut.  The fold's points go onto the
+    chord across it, the faces beside them are repaired if that inverts any (the
+    outline held), and the change is kept only if the outline no longer crosses
+    itself and no face is inverted.  Panels in ``skip`` (pinned) stay as they are.
+    """
+    from garment_studio.flatten.metrics import outline_self_intersects
+    from garment_studio.flatten.untangle import local_folds, repair_flips, straighten_folds
+
+    notes = []
+    for i, p in enumerate(system.panels):
+        X = Z[p.offset + p.outer]
+        if i in skip or len(X) < 4 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
+            continue
+        folds = local_folds(X)
+        if not folds:
+            continue
+        block = slice(p.offset, p.offset + p.n)
+        uv = straighten_folds(Z[block], p.outer, folds)
+        fixed = np.zeros(p.n, dtype=bool)
+        fixed[p.outer] = True
+        for hole in p.holes:
+            fixed[hole] = True
+        uv, report = repair_flips(uv, p.faces, p.V3, fixed)
+        if report.bad_after or not np.all(np.isfinite(uv)) or outline_self_intersects(uv[p.outer]):
+            continue
+        moved = float(np.max(np.linalg.norm(uv - Z[block], axis=1)))
+        Z = Z.copy()
+        Z[block] = uv
+        Z = _refit_curves(system, Z, i)
+        notes.append(
+            f"panel {p.name!r}: its flattened outline folded over itself at {len(folds)} place(s) (a boundary "
+            f"zig-zagging through the triangles); straightened there, outline points moved up to {moved:.1f} mm"
         )
     return Z, notes
 
@@ -2487,8 +2537,10 @@ def solve(
                 yield SolveStep(2, n2 + it, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0)
         n2 += WARM_ITERATIONS
     Z = _repair_flips(system, Z, toggles, pin_ids)
-    Z, opened = _open_rings(system, Z, skip=set(_pinned_panels(system, pin_ids).tolist()))
-    system.cache["outline_problems"] = opened + _outline_problems(system, Z)
+    pinned = set(_pinned_panels(system, pin_ids).tolist())
+    Z, opened = _open_rings(system, Z, skip=pinned)
+    Z, unfolded = _unfold_outlines(system, Z, skip=pinned)
+    system.cache["outline_problems"] = opened + unfolded + _outline_problems(system, Z)
     J = _jacobians(system, Z)
     R = _closest_rotations(J)
     e = _energies(system, Z, J, R, _stretch_targets(J, R), weights, toggles, fac2)

@@ -344,3 +344,61 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
     new_angle = start + (angle - start) * (target / span)
     out = centre + radius[:, None] * np.column_stack([np.cos(new_angle), np.sin(new_angle)])
     return out, span, target
+
+
+# Outline folds spanning at most this many outline vertices are local (a zig-zag of a
+# boundary that cuts through the triangles of a remeshed or scanned garment); longer
+# crossings are a piece lapping over itself, which moving a few vertices cannot mend.
+LOCAL_FOLD_SPAN = 16
+
+
+def local_folds(points: np.ndarray, max_span: int = LOCAL_FOLD_SPAN) -> list[tuple[int, int]]:
+    """Where the closed outline ``points`` (b, 2) crosses itself locally.
+
+    Returns sorted, merged ``(i, j)`` outline positions (``j`` may pass ``b``: the
+    positions wrap round): edge ``i`` (from point ``i`` to ``i + 1``) and edge ``j``
+    cross, or lie inside a run of crossings, with ``j - i <= max_span``; the points
+    ``i + 1 .. j`` between them form the fold.
+    """
+    P = np.asarray(points, dtype=np.float64)
+    b = len(P)
+    if b < 4:
+        return []
+    A, B = P, np.roll(P, -1, axis=0)
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    hits = []
+    for k in range(2, min(max_span, b - 2) + 1):
+        C, D = np.roll(A, -k, axis=0), np.roll(B, -k, axis=0)
+        d1, d2 = orient(A, B, C), orient(A, B, D)
+        d3, d4 = orient(C, D, A), orient(C, D, B)
+        cross = (d1 * d2 < 0) & (d3 * d4 < 0)
+        hits += [(int(i), int(i) + k) for i in np.flatnonzero(cross)]
+    merged: list[list[int]] = []
+    for i, j in sorted(hits):
+        if merged and i <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], j)
+        else:
+            merged.append([i, j])
+    # A run that wraps past the end may overlap the first one.
+    if len(merged) > 1 and merged[-1][1] >= b + merged[0][0]:
+        merged[0] = [merged[-1][0], max(merged[-1][1], merged[0][1] + b)]
+        merged.pop()
+    return [(i, j) for i, j in merged if j - i <= max_span]
+
+
+def straighten_folds(uv: np.ndarray, outer: np.ndarray, folds: list[tuple[int, int]]) -> np.ndarray:
+    """``uv`` with the outline points of every fold ``(i, j)`` (see :func:`local_folds`)
+    moved onto the chord from outline point ``i`` to ``j + 1``, in their order along
+    the outline and spaced as they were."""
+    out = np.asarray(uv, dtype=np.float64).copy()
+    b = len(outer)
+    for i, j in folds:
+        ids = outer[np.arange(i, j + 2) % b]
+        run = out[ids]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(run, axis=0), axis=1))])
+        t = arc / arc[-1] if arc[-1] > 0 else np.linspace(0.0, 1.0, len(ids))
+        out[ids[1:-1]] = run[0] + t[1:-1, None] * (run[-1] - run[0])
+    return out

@@ -233,6 +233,11 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem(monkeypatch):
     match = extract_psg(g)
     system = prepare(g, match)
     # What the repair may move: first nothing of the outline, then its free hems only.
+    # (The outline-fold repair after it calls repair_flips too, on the tier's crossing
+    # outline; it is tested on its own.)
+    import garment_studio.flatten.solver as solver
+
+    monkeypatch.setattr(solver, "_unfold_outlines", lambda system, Z, skip=frozenset(): (Z, []))
     real_repair = untangle.repair_flips
     calls = []
 
@@ -277,3 +282,57 @@ def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem(monkeypatch):
         # The lines the solve held are still straight (the repair moved no vertex of theirs).
         pieces = metrics.pattern_metrics(to_pattern(system, step, Weights(), toggles), system.garment)["pieces"]
         assert max(m["straightness_max_mm"] for m in pieces.values()) < 0.5
+
+
+def test_local_outline_folds_are_found_and_straightened():
+    from garment_studio.flatten.untangle import local_folds, straighten_folds
+
+    # A square outline, 40 points a side, with a zig-zag on its bottom side: point 12
+    # pokes back past point 10, so edges 9 and 12 cross (as a remeshed boundary does).
+    side = np.linspace(0.0, 1.0, 41)[:-1]
+    square = np.concatenate(
+        [np.c_[side, 0 * side], np.c_[0 * side + 1, side], np.c_[1 - side, 0 * side + 1], np.c_[0 * side, 1 - side]]
+    )
+    folded = square.copy()
+    folded[10] = [0.26, -0.02]
+    folded[11] = [0.24, 0.02]
+    folded[12] = [0.23, -0.01]
+    assert not metrics.outline_self_intersects(square) and metrics.outline_self_intersects(folded)
+    assert local_folds(square) == []
+    folds = local_folds(folded)
+    assert len(folds) == 1 and folds[0][0] <= 10 and folds[0][1] >= 11 and folds[0][1] - folds[0][0] <= 5
+    fixed = straighten_folds(folded, np.arange(len(folded)), folds)
+    assert not metrics.outline_self_intersects(fixed)
+    moved = np.flatnonzero(np.any(fixed != folded, axis=1))
+    assert moved.min() > folds[0][0] and moved.max() <= folds[0][1]
+    assert np.allclose(fixed[moved, 1], 0.0, atol=0.02)  # onto the chord across the fold
+    # A piece lapping over itself far along its outline is no local fold.
+    lapped = square.copy()
+    lapped[60] = [-0.1, 0.5]
+    assert metrics.outline_self_intersects(lapped) and local_folds(lapped, max_span=8) == []
+
+
+def test_remeshed_outline_folds_are_straightened_in_the_solve():
+    """On the isotropically remeshed dress_1003_001 (true labels) the back torso's outline
+    folded over itself at a zig-zag of its boundary (edges 42 and 45), with no triangle
+    inverted: a piece that cannot be cut.  The solve straightens it and says so."""
+    import pytest
+
+    pytest.importorskip("gpytoolbox")
+    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+    from garment_studio.pattern.labels import canonical_names
+    from garment_studio.pattern.psg import extract_psg
+    from garment_studio.segment.remesh import isotropic_remesh
+
+    found = [cg for cg in iter_corpus(default_corpus_root()) if cg.name == "dress_1003_001"]
+    if not found:
+        pytest.skip("../shared/data/garmentcode is not present")
+    g = found[0].load()
+    g = isotropic_remesh(g.with_labels(g.labels, canonical_names(g.label_names, warn=False)))
+    system = prepare(g, extract_psg(g))
+    step = run(system, Weights(), Toggles())
+    for i, p in enumerate(system.panels):
+        assert not metrics.outline_self_intersects(step.uv[p.offset + p.outer]), p.name
+        assert _flipped_count(system, step.uv, i) == 0, p.name
+    notes = system.cache["outline_problems"]
+    assert any("folded over itself" in n and "straightened" in n for n in notes), notes
