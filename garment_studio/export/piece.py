@@ -26,6 +26,10 @@ NOTCH_KINDS = ("slit", "V", "T", "castle", "check", "U")
 
 DEFAULT_SEAM_ALLOWANCE = 10.0  # mm, on sewn edges
 DEFAULT_HEM_ALLOWANCE = 30.0  # mm, on open edges (hems, necklines, cuffs)
+# Segments at most this long, in allowances and in mm, are bridged by the cut line
+# instead of refused when their allowance folds (see cut_polygon).
+SHORT_SEGMENT_ALLOWANCES = 3.0
+SHORT_SEGMENT_MM = 30.0
 
 
 class ExportError(ValueError):
@@ -438,10 +442,15 @@ def cut_polygon(
     # the same segment.  (Other segments' strips covering it, as across a narrow godet
     # slit, is not a collapse: the cut line simply bridges the slit.)
     for (pts, seg), a in zip(runs, allow, strict=True):
-        if a <= 0:
-            continue
         line = LineString(pts)
         length = line.length
+        # A short segment (a step or a notch in an outline, where a segmentation
+        # zig-zags) has no allowance line of its own to speak of: its neighbours'
+        # strips cover it and the cut line bridges it, as a cutter would (model labels
+        # on pants_1005_001 left two cuffs out of the cut files over a 14 mm notch and
+        # a 23 mm step).
+        if a <= 0 or length <= min(SHORT_SEGMENT_ALLOWANCES * a, SHORT_SEGMENT_MM):
+            continue
         half = min(0.1, a / max(length, 1e-9))  # tangent over +-a of arc: a mesh outline's zig-zags do not count
         folded = 0
         samples = np.linspace(0.1, 0.9, 17)

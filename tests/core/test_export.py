@@ -144,6 +144,38 @@ def test_allowance_too_large_collapses_with_a_clear_error(shirt):
     assert len(draw_pieces([vent])[0].slashes) == 1
 
 
+def test_a_short_step_in_the_outline_is_bridged_not_refused():
+    """A segmentation's stair step at a corner comes out as a short segment of its own
+    (an L of two 11 mm legs, as on pants_1005_001's cuff with model labels); its 10 mm
+    allowance folds, but the neighbours' strips cover it: the cut line bridges it."""
+    from shapely.geometry import LineString
+
+    sides = [
+        np.array([[0, 0], [200, 0]], float),
+        np.array([[200, 0], [200, 11], [211, 11]], float),  # the step
+        np.array([[211, 11], [211, 150]], float),
+        np.array([[211, 150], [0, 150]], float),
+        np.array([[0, 150], [0, 0]], float),
+    ]
+    piece = Piece("cuff", tuple(Segment(f"s{i}", b) for i, b in enumerate(sides)))
+    cut = cut_polygon(piece, 10.0, 30.0)
+    sew = LineString(np.concatenate([s[:-1] for s in sides] + [sides[0][:1]]))
+    # Every point of the cut line at least one allowance off the sew line.
+    assert min(sew.distance(_shapely_point(q)) for q in np.asarray(cut.exterior.coords)) > 10.0 - 1e-6
+    # A step as long as three allowances and more is no step: its fold is refused.
+    long_step = list(sides)
+    long_step[1] = np.array([[200, 0], [200, 40], [211, 40]], float)
+    long_step[2] = np.array([[211, 40], [211, 150]], float)
+    with pytest.raises(ExportError, match="collapses along segment 's1'"):
+        cut_polygon(Piece("cuff", tuple(Segment(f"s{i}", b) for i, b in enumerate(long_step))), 10.0, 30.0)
+
+
+def _shapely_point(q):
+    from shapely.geometry import Point
+
+    return Point(q)
+
+
 def test_self_intersecting_outline_is_refused():
     bow = [
         np.array([[0, 0], [100, 100]]),
