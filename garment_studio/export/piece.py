@@ -26,10 +26,15 @@ NOTCH_KINDS = ("slit", "V", "T", "castle", "check", "U")
 
 DEFAULT_SEAM_ALLOWANCE = 10.0  # mm, on sewn edges
 DEFAULT_HEM_ALLOWANCE = 30.0  # mm, on open edges (hems, necklines, cuffs)
-# Segments at most this long, in allowances and in mm, are bridged by the cut line
-# instead of refused when their allowance folds (see cut_polygon).
+# Segments at most this long, in allowances and in mm (a step or a notch in an outline
+# where a segmentation zig-zags), get round-joined allowance strips and are bridged
+# by the cut line instead of refused when their allowance folds (see cut_polygon).
 SHORT_SEGMENT_ALLOWANCES = 3.0
 SHORT_SEGMENT_MM = 30.0
+
+
+def _is_short(length: float, allowance: float) -> bool:
+    return length <= min(SHORT_SEGMENT_ALLOWANCES * allowance, SHORT_SEGMENT_MM)
 
 
 class ExportError(ValueError):
@@ -410,8 +415,12 @@ def cut_polygon(
     for k, ((pts, _), a) in enumerate(zip(runs, allow, strict=True)):
         strip = None
         if a > 0:
-            # single_sided with a negative distance: the right side, outside a counter-clockwise loop
-            strip = LineString(pts).buffer(-a, single_sided=True, join_style="mitre", mitre_limit=mitre_limit)
+            # single_sided with a negative distance: the right side, outside a counter-clockwise loop.
+            # A short segment's strip is round-joined: mitres at its zig-zags would stick out
+            # as spikes far past the allowance; round, every point stays within it.
+            line = LineString(pts)
+            join = "round" if _is_short(line.length, a) else "mitre"
+            strip = line.buffer(-a, single_sided=True, join_style=join, mitre_limit=mitre_limit)
             if strip.geom_type == "MultiPolygon":
                 strip = max(strip.geoms, key=lambda g: g.area)
             parts.append(strip)
@@ -444,12 +453,12 @@ def cut_polygon(
     for (pts, seg), a in zip(runs, allow, strict=True):
         line = LineString(pts)
         length = line.length
-        # A short segment (a step or a notch in an outline, where a segmentation
-        # zig-zags) has no allowance line of its own to speak of: its neighbours'
-        # strips cover it and the cut line bridges it, as a cutter would (model labels
+        # A short segment's folded allowance (a step or a notch in an outline where a
+        # segmentation zig-zags) is no collapse: its round strip keeps within the
+        # allowance and the cut line bridges the step, as a cutter would (model labels
         # on pants_1005_001 left two cuffs out of the cut files over a 14 mm notch and
         # a 23 mm step).
-        if a <= 0 or length <= min(SHORT_SEGMENT_ALLOWANCES * a, SHORT_SEGMENT_MM):
+        if a <= 0 or _is_short(length, a):
             continue
         half = min(0.1, a / max(length, 1e-9))  # tangent over +-a of arc: a mesh outline's zig-zags do not count
         folded = 0
@@ -500,8 +509,10 @@ def cut_line(
     ExportError
         When the outline crosses itself, or an allowance is so large that the
         offset collapses: the allowance line folds over itself along 30 % or more
-        of a segment (the allowance exceeds a concave curve's radius), or the
-        allowance is larger than the whole piece.
+        of a segment (the allowance exceeds a concave curve's radius; a segment no
+        longer than SHORT_SEGMENT_ALLOWANCES allowances and SHORT_SEGMENT_MM, a step
+        or a notch, is bridged instead), or the allowance is larger than the whole
+        piece.
     """
     cut = cut_polygon(piece, seam_allowance, hem_allowance, mitre_limit)
     return np.asarray(cut.exterior.coords)[:-1]

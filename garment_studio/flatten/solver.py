@@ -2230,38 +2230,60 @@ def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[n
 
     Where a boundary zig-zags through the triangles (a remeshed or scanned garment's
     segmentation), a few outline points can fold over their neighbours without any
-    triangle inverting; such a piece cannot be cut.  The fold's points go onto the
-    chord across it, the faces beside them are repaired if that inverts any (the
-    outline held), and the change is kept only if the outline no longer crosses
-    itself and no face is inverted.  Panels in ``skip`` (pinned) stay as they are.
+    triangle inverting; such a piece cannot be cut.  The points of every fold that
+    takes at most untangle.LOCAL_FOLD_EDGES outline edges off the outline go onto
+    the chord across it, the faces beside them are repaired if that inverts any (the outline held),
+    and the change is kept only if the outline no longer crosses itself and no more
+    faces are inverted than before.  Panels in ``skip`` (pinned) stay as they are.
     """
-    from garment_studio.flatten.metrics import outline_self_intersects
-    from garment_studio.flatten.untangle import local_folds, repair_flips, straighten_folds
+    from garment_studio.flatten.metrics import outline_self_intersects, polyline_length, signed_areas
+    from garment_studio.flatten.untangle import LOCAL_FOLD_EDGES, local_folds, repair_flips, straighten_folds
 
     notes = []
     for i, p in enumerate(system.panels):
         X = Z[p.offset + p.outer]
-        if i in skip or len(X) < 4 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
+        if i in skip or len(X) < 6 or not np.all(np.isfinite(X)) or not outline_self_intersects(X):
             continue
-        folds = local_folds(X)
+        b = len(X)
+        edge = float(np.median(np.linalg.norm(X - np.roll(X, -1, axis=0), axis=1)))
+        folds = []
+        for f, g in local_folds(X):
+            run = X[np.arange(f, g + 2) % b]
+            if polyline_length(run) - np.linalg.norm(run[-1] - run[0]) <= LOCAL_FOLD_EDGES * edge:
+                folds.append((f, g))
         if not folds:
             continue
         block = slice(p.offset, p.offset + p.n)
         uv = straighten_folds(Z[block], p.outer, folds)
+        # The repair below holds the outline, so it cannot uncross it: test first.
+        if outline_self_intersects(uv[p.outer]):
+            continue
         fixed = np.zeros(p.n, dtype=bool)
         fixed[p.outer] = True
         for hole in p.holes:
             fixed[hole] = True
-        uv, report = repair_flips(uv, p.faces, p.V3, fixed)
-        if report.bad_after or not np.all(np.isfinite(uv)) or outline_self_intersects(uv[p.outer]):
+        uv, _ = repair_flips(uv, p.faces, p.V3, fixed)
+        trial = Z.copy()
+        trial[block] = uv
+        if not np.all(np.isfinite(uv)) or _flipped_count(system, trial, i) > _flipped_count(system, Z, i):
             continue
-        moved = float(np.max(np.linalg.norm(uv - Z[block], axis=1)))
-        Z = Z.copy()
-        Z[block] = uv
-        Z = _refit_curves(system, Z, i)
+        moved = np.linalg.norm(uv - Z[block], axis=1)
+        interior = np.ones(p.n, dtype=bool)
+        interior[p.outer] = False
+        shorter = polyline_length(np.vstack([X, X[:1]])) - polyline_length(np.vstack([uv[p.outer], uv[p.outer][:1]]))
+        area3 = 0.5 * np.linalg.norm(
+            np.cross(p.V3[p.faces[:, 1]] - p.V3[p.faces[:, 0]], p.V3[p.faces[:, 2]] - p.V3[p.faces[:, 0]]), axis=1
+        )
+        squeezed = int(
+            np.sum((signed_areas(uv, p.faces) < 0.5 * area3) & np.isin(p.faces, np.flatnonzero(moved > 0)).any(1))
+        )
+        Z = _refit_curves(system, trial, i)
         notes.append(
             f"panel {p.name!r}: its flattened outline folded over itself at {len(folds)} place(s) (a boundary "
-            f"zig-zagging through the triangles); straightened there, outline points moved up to {moved:.1f} mm"
+            f"zig-zagging through the triangles); straightened there: outline points moved up to "
+            f"{moved[p.outer].max():.1f} mm, the outline {shorter:.0f} mm shorter"
+            + (f", inner points moved up to {moved[interior].max():.1f} mm" if moved[interior].max() > 0.05 else "")
+            + (f", {squeezed} face(s) squeezed to under half their area" if squeezed else "")
         )
     return Z, notes
 

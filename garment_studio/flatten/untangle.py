@@ -350,19 +350,24 @@ def open_ring(uv: np.ndarray, faces: np.ndarray, outer: np.ndarray) -> tuple[np.
 # boundary that cuts through the triangles of a remeshed or scanned garment); longer
 # crossings are a piece lapping over itself, which moving a few vertices cannot mend.
 LOCAL_FOLD_SPAN = 16
+# ... and straightening one may take at most this many (median) outline edges off the
+# outline's length: a longer fold is cloth lapping over (isotropic remeshes of the
+# corpus: zig-zags 3-4 edges, a circle tier's ruffled hem looping 12-14).
+LOCAL_FOLD_EDGES = 5.0
 
 
 def local_folds(points: np.ndarray, max_span: int = LOCAL_FOLD_SPAN) -> list[tuple[int, int]]:
     """Where the closed outline ``points`` (b, 2) crosses itself locally.
 
-    Returns sorted, merged ``(i, j)`` outline positions (``j`` may pass ``b``: the
-    positions wrap round): edge ``i`` (from point ``i`` to ``i + 1``) and edge ``j``
-    cross, or lie inside a run of crossings, with ``j - i <= max_span``; the points
-    ``i + 1 .. j`` between them form the fold.
+    Returns ``(i, j)`` outline positions, ``0 <= i < b`` and ``j > i`` (``j`` may
+    pass ``b``: positions wrap round), in order along the outline and not
+    overlapping: edge ``i`` (from point ``i`` to ``i + 1``) and edge ``j`` cross, or
+    the run lies between such crossings, with ``j - i <= max_span`` and the run
+    shorter than half the outline; the points ``i + 1 .. j`` form the fold.
     """
     P = np.asarray(points, dtype=np.float64)
     b = len(P)
-    if b < 4:
+    if b < 6:
         return []
     A, B = P, np.roll(P, -1, axis=0)
 
@@ -370,23 +375,28 @@ def local_folds(points: np.ndarray, max_span: int = LOCAL_FOLD_SPAN) -> list[tup
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
 
     hits = []
-    for k in range(2, min(max_span, b - 2) + 1):
+    # Offsets past half the outline would find the same crossings the other way round.
+    for k in range(2, min(max_span, (b - 1) // 2) + 1):
         C, D = np.roll(A, -k, axis=0), np.roll(B, -k, axis=0)
-        d1, d2 = orient(A, B, C), orient(A, B, D)
-        d3, d4 = orient(C, D, A), orient(C, D, B)
-        cross = (d1 * d2 < 0) & (d3 * d4 < 0)
+        cross = (orient(A, B, C) * orient(A, B, D) < 0) & (orient(C, D, A) * orient(C, D, B) < 0)
         hits += [(int(i), int(i) + k) for i in np.flatnonzero(cross)]
+    if not hits:
+        return []
+    # Merge overlapping runs along the ring, starting from a point no run covers.
+    covered = np.zeros(b, dtype=bool)
+    for i, j in hits:
+        covered[np.arange(i, j + 2) % b] = True
+    if covered.all():
+        return []
+    start = int(np.flatnonzero(~covered)[0])
     merged: list[list[int]] = []
-    for i, j in sorted(hits):
+    for i, j in sorted(((i - start) % b, (i - start) % b + j - i) for i, j in hits):
         if merged and i <= merged[-1][1]:
             merged[-1][1] = max(merged[-1][1], j)
         else:
             merged.append([i, j])
-    # A run that wraps past the end may overlap the first one.
-    if len(merged) > 1 and merged[-1][1] >= b + merged[0][0]:
-        merged[0] = [merged[-1][0], max(merged[-1][1], merged[0][1] + b)]
-        merged.pop()
-    return [(i, j) for i, j in merged if j - i <= max_span]
+    folds = [((i + start) % b, (i + start) % b + j - i) for i, j in merged]
+    return sorted((i, j) for i, j in folds if j - i <= max_span and j - i + 2 <= b // 2)
 
 
 def straighten_folds(uv: np.ndarray, outer: np.ndarray, folds: list[tuple[int, int]]) -> np.ndarray:

@@ -168,6 +168,16 @@ def test_a_short_step_in_the_outline_is_bridged_not_refused():
     long_step[2] = np.array([[211, 40], [211, 150]], float)
     with pytest.raises(ExportError, match="collapses along segment 's1'"):
         cut_polygon(Piece("cuff", tuple(Segment(f"s{i}", b) for i, b in enumerate(long_step))), 10.0, 30.0)
+    # A 14 mm zig-zag in a hem with its 30 mm hem allowance: bridged, and no mitre of the
+    # zig-zag sticks out past the allowance (a mitred strip reached 62 mm below the hem).
+    zigzag = np.array([[100, 0], [103.6, -4.5], [107.2, 2.7], [110.8, -4.5], [114, 0]], float)
+    hem = [np.array([[0, 0], [100, 0]], float), zigzag, np.array([[114, 0], [211, 0]], float)]
+    rest = [np.array([[211, 0], [211, 150]], float), np.array([[211, 150], [0, 150]], float)]
+    rest.append(np.array([[0, 150], [0, 0]], float))
+    segments = tuple(Segment(f"h{i}", b, open_edge=True) for i, b in enumerate(hem))
+    cut = cut_polygon(Piece("skirt", segments + tuple(Segment(f"s{i}", b) for i, b in enumerate(rest))), 10.0, 30.0)
+    lowest = min(y for _, y in cut.exterior.coords)
+    assert -34.5 - 1e-6 <= lowest <= -30.0 + 1e-6  # the hem allowance below the zig-zag's lowest point
 
 
 def _shapely_point(q):

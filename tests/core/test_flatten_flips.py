@@ -306,6 +306,14 @@ def test_local_outline_folds_are_found_and_straightened():
     moved = np.flatnonzero(np.any(fixed != folded, axis=1))
     assert moved.min() > folds[0][0] and moved.max() <= folds[0][1]
     assert np.allclose(fixed[moved, 1], 0.0, atol=0.02)  # onto the chord across the fold
+    # The same fold across the outline's first point: found and straightened alike.
+    rolled = np.roll(folded, -11, axis=0)
+    ((i, j),) = local_folds(rolled)
+    assert j >= len(rolled) > i and j - i == folds[0][1] - folds[0][0]
+    assert not metrics.outline_self_intersects(straighten_folds(rolled, np.arange(len(rolled)), [(i, j)]))
+    # A short outline whose crossing is as near one way round as the other: no run covers half of it.
+    bow = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [1, 1.2], [1.5, -0.5], [0.5, -0.5], [1, 1.2], [0, 1], [0, 0.5]])
+    assert all(j - i + 2 <= len(bow) // 2 for i, j in local_folds(bow))
     # A piece lapping over itself far along its outline is no local fold.
     lapped = square.copy()
     lapped[60] = [-0.1, 0.5]
