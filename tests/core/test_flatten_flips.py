@@ -212,24 +212,31 @@ def test_open_ring_leaves_alone_a_piece_round_its_own_centre():
     assert open_ring(uv0 * 100, faces0, boundary_loops(faces0)[0]) is None
 
 
-def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem(monkeypatch):
-    """The remeshed circle tier of skirt_2003_002 folds over at its hem; the flips there
-    touch the hem, which the solve leaves free, so the repair may move it (6 were left)."""
+def _remeshed_corpus_garment(name):
+    """The corpus garment ``name`` isotropically remeshed, its true labels moved along
+    (skips the test without gpytoolbox or the corpus)."""
     import pytest
 
     pytest.importorskip("gpytoolbox")
-    import garment_studio.flatten.untangle as untangle
-    from garment_studio.flatten.result import to_pattern
     from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
     from garment_studio.pattern.labels import canonical_names
-    from garment_studio.pattern.psg import extract_psg
     from garment_studio.segment.remesh import isotropic_remesh
 
-    found = [cg for cg in iter_corpus(default_corpus_root()) if cg.name == "skirt_2003_002"]
+    found = [cg for cg in iter_corpus(default_corpus_root()) if cg.name == name]
     if not found:
         pytest.skip("../shared/data/garmentcode is not present")
     g = found[0].load()
-    g = isotropic_remesh(g.with_labels(g.labels, canonical_names(g.label_names, warn=False)))
+    return isotropic_remesh(g.with_labels(g.labels, canonical_names(g.label_names, warn=False)))
+
+
+def test_flips_beside_a_free_hem_are_repaired_by_moving_the_hem(monkeypatch):
+    """The remeshed circle tier of skirt_2003_002 folds over at its hem; the flips there
+    touch the hem, which the solve leaves free, so the repair may move it (6 were left)."""
+    import garment_studio.flatten.untangle as untangle
+    from garment_studio.flatten.result import to_pattern
+    from garment_studio.pattern.psg import extract_psg
+
+    g = _remeshed_corpus_garment("skirt_2003_002")
     match = extract_psg(g)
     system = prepare(g, match)
     # What the repair may move: first nothing of the outline, then its free hems only.
@@ -324,19 +331,9 @@ def test_remeshed_outline_folds_are_straightened_in_the_solve():
     """On the isotropically remeshed dress_1003_001 (true labels) the back torso's outline
     folded over itself at a zig-zag of its boundary (edges 42 and 45), with no triangle
     inverted: a piece that cannot be cut.  The solve straightens it and says so."""
-    import pytest
-
-    pytest.importorskip("gpytoolbox")
-    from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
-    from garment_studio.pattern.labels import canonical_names
     from garment_studio.pattern.psg import extract_psg
-    from garment_studio.segment.remesh import isotropic_remesh
 
-    found = [cg for cg in iter_corpus(default_corpus_root()) if cg.name == "dress_1003_001"]
-    if not found:
-        pytest.skip("../shared/data/garmentcode is not present")
-    g = found[0].load()
-    g = isotropic_remesh(g.with_labels(g.labels, canonical_names(g.label_names, warn=False)))
+    g = _remeshed_corpus_garment("dress_1003_001")
     system = prepare(g, extract_psg(g))
     step = run(system, Weights(), Toggles())
     for i, p in enumerate(system.panels):
