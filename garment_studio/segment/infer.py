@@ -241,6 +241,39 @@ def loop_fits(card: dict, graph) -> np.ndarray | None:
     return fits
 
 
+def seam_line_type(card: dict, graph, cut_graph, labels: np.ndarray, category: str, labelling):
+    """The garment type the mesh's seam lines favour over ``category`` (see
+    SEAM_EVIDENCE_PRECISION), or None to keep it.
+
+    ``labels`` is ``category``'s graph-cut labelling on ``cut_graph``;
+    ``labelling(type)`` gives another type's ``(prob, allowed, labels)``.  Only
+    the types the boundary-loop count allows are tried; where it is unknown,
+    none.  Returns ``(type, labelling(type), share of its boundary length on
+    seam lines)`` for the best type that passes.
+    """
+    from garment_studio.segment.graphcut import seam_line_fit
+
+    fits = loop_fits(card, graph)
+    if fits is None:
+        return None
+
+    def f1(fit):
+        precision, recall = fit
+        return 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+
+    head_fit = seam_line_fit(labels, cut_graph)
+    bar, best = SEAM_EVIDENCE_GAIN * f1(head_fit), None
+    for other in np.array(card["categories"])[fits]:
+        other = str(other)
+        if other == category or other not in card.get("category_classes", {}):
+            continue
+        result = labelling(other)
+        fit = seam_line_fit(result[2], cut_graph)
+        if fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and f1(fit) > bar:
+            bar, best = f1(fit), (other, result, fit[0])
+    return best
+
+
 def garment_type_weights(card: dict, graph, category_prob) -> np.ndarray:
     """Probability of each of the card's ``categories``: the network's garment-type head,
     with the types the boundary-loop count rules out set to zero."""
@@ -401,40 +434,18 @@ def segment_garment(
     yield {"stage": "graphcut", "fraction": 0.7}
     t = time.perf_counter()
     labels = cut(prob, allowed)
-    fits = loop_fits(card, graph) if detecting and refine else None
-    if fits is not None:
-        # The other garment types the loop count allows, tried against the mesh's seam
-        # lines (see SEAM_EVIDENCE_PRECISION); the network's own jagged boundaries,
-        # without the cut, are no evidence, and where the loop count is unknown the
-        # head's choice stands.
-        from garment_studio.segment.graphcut import seam_line_fit
+    if detecting and refine:
 
-        def f1(fit):
-            precision, recall = fit
-            return 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
-
-        network_type = category
-        head_fit = seam_line_fit(labels, cut_graph)
-        bar = SEAM_EVIDENCE_GAIN * f1(head_fit)
-        for other in np.array(card["categories"])[fits]:
-            other = str(other)
-            if other == network_type or other not in card.get("category_classes", {}):
-                continue
+        def labelling(other):
             other_prob, other_allowed, _ = restrict(raw, card, graph, category=other)
             other_prob = full_resolution(other_prob)
-            other_labels = cut(other_prob, other_allowed)
-            fit = seam_line_fit(other_labels, cut_graph)
-            if fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and f1(fit) > bar:
-                prob, allowed, category, labels, bar, share = (
-                    other_prob,
-                    other_allowed,
-                    other,
-                    other_labels,
-                    f1(fit),
-                    fit[0],
-                )
-        if category != network_type:
-            notes[:] = [n for n in notes if not n.startswith("unsure of the garment type")]
+            return other_prob, other_allowed, cut(other_prob, other_allowed)
+
+        better = seam_line_type(card, graph, cut_graph, labels, category, labelling)
+        if better is not None:
+            network_type = category
+            category, (prob, allowed, labels), share = better
+            notes = [n for n in notes if not n.startswith("unsure of the garment type")]
             notes.append(
                 f"the network took this for a {network_type}, but the mesh's seam lines fit a {category}'s panels "
                 f"({100 * share:.0f} % of the boundaries on seam lines): segmented as a {category}; "
