@@ -2232,9 +2232,10 @@ def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[n
     segmentation), a few outline points can fold over their neighbours without any
     triangle inverting; such a piece cannot be cut.  The points of every fold that
     takes at most untangle.LOCAL_FOLD_EDGES outline edges off the outline go onto
-    the chord across it, the faces beside them are repaired if that inverts any (the outline held),
-    and the change is kept only if the outline no longer crosses itself and no more
-    faces are inverted than before.  Panels in ``skip`` (pinned) stay as they are.
+    the chord across it, the faces beside them are repaired if that inverts any
+    (the outline held), and the change is kept only if the outline no longer
+    crosses itself and no more faces are inverted than before.  Panels in ``skip``
+    (pinned) stay as they are.
     """
     from garment_studio.flatten.metrics import outline_self_intersects, polyline_length, signed_areas
     from garment_studio.flatten.untangle import LOCAL_FOLD_EDGES, local_folds, repair_flips, straighten_folds
