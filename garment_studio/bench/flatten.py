@@ -405,6 +405,7 @@ def truing_effect(cg) -> list[dict]:
                 free = to_pattern(system, run(system, Weights(), Toggles.none()), Weights(), Toggles.none())
                 free_pieces = pattern_metrics(free, system.garment)["pieces"]
                 row["flips"] = sum(m["flipped"] for m in on_pieces.values())
+                row["crossing"] = [k for k, m in on_pieces.items() if m["self_intersects"]]
                 ratio = {k: m["D"] / max(free_pieces[k]["D"], 1e-12) for k, m in on_pieces.items()}
                 worst = max(ratio, key=ratio.get)
                 row["worst_D"] = (worst, ratio[worst])
@@ -422,16 +423,18 @@ def _truing_report(corpus) -> list[str]:
         "",
         "Remeshed: an isotropic remesh of the garment with its true labels moved by nearest face, so the",
         "seams cross the triangles as on a scan.  Mean per piece of (perimeter / true perimeter - 1);",
-        "segments held: the template segments the trued solve holds straight or on their spline; worst",
-        "piece: the largest stretch D over the same piece's D flattened without constraints.",
+        "segments held: the template segments the trued solve holds straight or on their spline; crossing:",
+        "pieces whose outline crosses itself (they cannot be cut); worst piece: the largest stretch D over",
+        "the same piece's D flattened without constraints.",
         "",
-        "| garment | mesh | untrued | trued | vertices moved | segments held | flipped | worst piece |",
-        "|---|---|---|---|---|---|---|---|",
+        "| garment | mesh | untrued | trued | vertices moved | segments held | flipped | crossing | worst piece |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['name']} | {r['variant']} | {100 * r['raw']:+.2f} % | {100 * r['trued']:+.2f} % | {r['moved']} "
-            f"| {r['held'][0]}/{r['held'][1]} | {r['flips']} | {r['worst_D'][0]} {r['worst_D'][1]:.2f}x |"
+            f"| {r['held'][0]}/{r['held'][1]} | {r['flips']} | {', '.join(r['crossing']) or 0} "
+            f"| {r['worst_D'][0]} {r['worst_D'][1]:.2f}x |"
         )
     for variant in ("original", "remeshed"):
         sel = [r for r in rows if r["variant"] == variant]
@@ -441,7 +444,7 @@ def _truing_report(corpus) -> list[str]:
                 f"| mean | {variant} | {100 * np.mean([r['raw'] for r in sel]):+.2f} % | "
                 f"{100 * np.mean([r['trued'] for r in sel]):+.2f} % | {sum(r['moved'] for r in sel)} "
                 f"| {held[0]}/{held[1]} ({100 * held[0] / max(held[1], 1):.0f} %) | {sum(r['flips'] for r in sel)} "
-                f"| {max(r['worst_D'][1] for r in sel):.2f}x |"
+                f"| {sum(len(r['crossing']) for r in sel)} | {max(r['worst_D'][1] for r in sel):.2f}x |"
             )
     original = {r["name"]: r["raw"] for r in rows if r["variant"] == "original"}
     pairs = [(r, original[r["name"]]) for r in rows if r["variant"] == "remeshed" and r["name"] in original]
