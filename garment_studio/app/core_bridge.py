@@ -380,7 +380,7 @@ def _plain_note(note: str) -> str:
     if m:
         return (
             f"The model took this for a {m.group(1)}, but the seams of the mesh match the panels of a "
-            f"{m.group(2)} far better, so it was segmented as a {m.group(2)}. "
+            f"{m.group(2)} better, so it was segmented as a {m.group(2)}. "
             "If that is wrong, choose the garment type and segment again."
         )
     m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)

@@ -2211,8 +2211,9 @@ def _open_rings(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[np.nda
 
 
 def _refit_curves(system: System, Z: np.ndarray, i: int) -> np.ndarray:
-    """``Z`` with panel ``i``'s curve control points refitted to its outline as it now
-    lies (after a repair moved outline points), so they stay on their splines."""
+    """``Z``, changed in place, with panel ``i``'s curve control points refitted to its
+    outline as it now lies (after a repair moved outline points), so they stay on
+    their splines."""
     p = system.panels[i]
     fits = system.cache.get("solved_fits", {})
     uv = Z[p.offset : p.offset + p.n]
@@ -2234,8 +2235,9 @@ def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[n
     takes at most untangle.LOCAL_FOLD_EDGES outline edges off the outline go onto
     the chord across it, the faces beside them are repaired if that inverts any
     (the outline held), and the change is kept only if the outline no longer
-    crosses itself and no more faces are inverted than before.  Panels in ``skip``
-    (pinned) stay as they are.
+    crosses itself and no more faces are inverted than before (so one fold too long
+    to straighten keeps the piece's shorter ones too: it cannot be cut either way).
+    Panels in ``skip`` (pinned) stay as they are.
     """
     from garment_studio.flatten.metrics import outline_self_intersects, polyline_length, signed_areas
     from garment_studio.flatten.untangle import LOCAL_FOLD_EDGES, local_folds, repair_flips, straighten_folds
@@ -2283,7 +2285,11 @@ def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[n
             f"panel {p.name!r}: its flattened outline folded over itself at {len(folds)} place(s) (a boundary "
             f"zig-zagging through the triangles); straightened there: outline points moved up to "
             f"{moved[p.outer].max():.1f} mm, the outline {shorter:.0f} mm shorter"
-            + (f", inner points moved up to {moved[interior].max():.1f} mm" if moved[interior].max() > 0.05 else "")
+            + (
+                f", inner points moved up to {inner:.1f} mm"
+                if (inner := moved[interior].max(initial=0.0)) > 0.05
+                else ""
+            )
             + (f", {squeezed} face(s) squeezed to under half their area" if squeezed else "")
         )
     return Z, notes

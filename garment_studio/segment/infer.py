@@ -11,7 +11,7 @@ skirt, pants): the number of major boundary loops rules types out, the
 network's garment-type head weighs the rest (an unsure head mixes the types'
 classes, see :func:`restrict`), and after the graph cut another type with the
 same loop count replaces the head's choice where the mesh's own seam lines fit
-its panels far better (see SEAM_EVIDENCE_PRECISION).
+its panels clearly better (see SEAM_EVIDENCE_PRECISION).
 """
 
 from __future__ import annotations
@@ -58,8 +58,8 @@ LOW_CONFIDENCE = 0.6
 #     instead of 179; skirt_2001_002 lost a gore, dress_2001_003 its collars)
 #   the weight on the whole 12-ring zone:               74.54 %, but remeshed copies
 #     (no seam lines) fell to 71.05 %, their boundaries following folds.
-# Session 13, garment type given (after the tunic's type came right, see
-# SEAM_EVIDENCE_PRECISION), test split / train split / remeshed test copies:
+# Session 13, garment type given, test split / train split / remeshed test copies
+# (a separate run from the rows above, which differ from it in the second decimal):
 #   12, 0.06, 6:                                        81.43 / 97.65 / 79.44 %
 #   16, 0.06, 12:                                       83.05 / 97.71 / 79.42 %
 #     (pants_2003_001 84.2 -> 91.5 %, pants_1002_001 81.4 -> 84.2 %, shirt_mean
@@ -246,16 +246,19 @@ def seam_line_type(card: dict, graph, cut_graph, labels: np.ndarray, category: s
     SEAM_EVIDENCE_PRECISION), or None to keep it.
 
     ``labels`` is ``category``'s graph-cut labelling on ``cut_graph``;
-    ``labelling(type)`` gives another type's ``(prob, allowed, labels)``.  Only
+    ``labelling(type)`` gives another type's ``(prob, labels)``.  Only
     the types the boundary-loop count allows are tried; where it is unknown,
     none.  Returns ``(type, labelling(type), share of its boundary length on
     seam lines)`` for the best type that passes.
     """
+    from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.segment.graphcut import seam_line_fit
 
     fits = loop_fits(card, graph)
-    if fits is None:
+    if fits is None or cut_graph.pair_continuation is None:
         return None
+    if not seam_line_edges(cut_graph.pair_continuation, cut_graph.pair_length).any():
+        return None  # a scan or a remesh: no evidence, so no other type is cut for nothing
 
     def f1(fit):
         precision, recall = fit
@@ -268,7 +271,7 @@ def seam_line_type(card: dict, graph, cut_graph, labels: np.ndarray, category: s
         if other == category or other not in card.get("category_classes", {}):
             continue
         result = labelling(other)
-        fit = seam_line_fit(result[2], cut_graph)
+        fit = seam_line_fit(result[1], cut_graph)
         if fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and f1(fit) > bar:
             bar, best = f1(fit), (other, result, fit[0])
     return best
@@ -439,12 +442,12 @@ def segment_garment(
         def labelling(other):
             other_prob, other_allowed, _ = restrict(raw, card, graph, category=other)
             other_prob = full_resolution(other_prob)
-            return other_prob, other_allowed, cut(other_prob, other_allowed)
+            return other_prob, cut(other_prob, other_allowed)
 
         better = seam_line_type(card, graph, cut_graph, labels, category, labelling)
         if better is not None:
             network_type = category
-            category, (prob, allowed, labels), share = better
+            category, (prob, labels), share = better
             notes = [n for n in notes if not n.startswith("unsure of the garment type")]
             notes.append(
                 f"the network took this for a {network_type}, but the mesh's seam lines fit a {category}'s panels "

@@ -318,13 +318,18 @@ def test_local_outline_folds_are_found_and_straightened():
     ((i, j),) = local_folds(rolled)
     assert j >= len(rolled) > i and j - i == folds[0][1] - folds[0][0]
     assert not metrics.outline_self_intersects(straighten_folds(rolled, np.arange(len(rolled)), [(i, j)]))
-    # A short outline whose crossing is as near one way round as the other: no run covers half of it.
-    bow = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [1, 1.2], [1.5, -0.5], [0.5, -0.5], [1, 1.2], [0, 1], [0, 0.5]])
-    assert all(j - i + 2 <= len(bow) // 2 for i, j in local_folds(bow))
+    # A figure eight of 12 points whose one crossing (edges 0 and 5) is no nearer one
+    # way round than the other: straightening a run over half the outline would wipe
+    # out one loop, so none is returned.
+    eight = np.array(
+        [[0, 0], [1, 1.5], [1.5, 3], [1, 4], [0, 4.2], [-0.5, 3.5], [1.2, -0.3], [1.5, -1.5], [1, -3], [0, -3.5]]
+        + [[-1, -2.5], [-0.6, -1]]
+    )
+    assert metrics.outline_self_intersects(eight) and local_folds(eight) == []
     # A piece lapping over itself far along its outline is no local fold.
     lapped = square.copy()
     lapped[60] = [-0.1, 0.5]
-    assert metrics.outline_self_intersects(lapped) and local_folds(lapped, max_span=8) == []
+    assert metrics.outline_self_intersects(lapped) and local_folds(lapped) == []
 
 
 def test_remeshed_outline_folds_are_straightened_in_the_solve():
@@ -341,3 +346,31 @@ def test_remeshed_outline_folds_are_straightened_in_the_solve():
         assert _flipped_count(system, step.uv, i) == 0, p.name
     notes = system.cache["outline_problems"]
     assert any("folded over itself" in n and "straightened" in n for n in notes), notes
+
+
+def test_a_fold_on_a_strip_without_inner_points_is_straightened():
+    """A strip one triangle wide has no inner vertex; a zig-zag of its outline is
+    straightened all the same (the note's inner-move figure crashed on it)."""
+    from garment_studio.flatten import solver
+
+    n = 12
+    top = np.c_[np.arange(n, dtype=float), np.ones(n)]
+    bottom = np.c_[np.arange(n, dtype=float), np.zeros(n)]
+    uv = np.concatenate([bottom, top]) * 20.0
+    faces = np.array([[i, i + 1, n + i + 1] for i in range(n - 1)] + [[i, n + i + 1, n + i] for i in range(n - 1)])
+    V3 = np.c_[uv, np.zeros(len(uv))]
+    g = Garment(V3, faces, labels=np.zeros(len(faces), dtype=np.int64), label_names=("strip",), units="mm")
+    system = prepare(g)
+    p = system.panels[0]
+    Z = initial_layout(system)
+    assert p.n == len(uv) and not np.any(np.isin(np.arange(p.n), p.outer, invert=True))  # no inner vertex
+    # The strip laid flat, its bottom edge folded: points 5 and 6 (x 100, 120) pushed
+    # past each other, so the edges into 5 and out of 6 cross.
+    local = np.empty(p.n, dtype=np.int64)
+    local[p.vmap] = np.arange(p.n)
+    folded = uv.copy()
+    folded[[5, 6]] = [[125.0, -3.0], [95.0, -3.0]]
+    Z[p.offset + local] = folded
+    assert metrics.outline_self_intersects(Z[p.offset + p.outer])
+    Z2, notes = solver._unfold_outlines(system, Z)
+    assert not metrics.outline_self_intersects(Z2[p.offset + p.outer]) and notes

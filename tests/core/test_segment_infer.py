@@ -426,6 +426,8 @@ def test_seam_lines_overrule_the_garment_type_head(monkeypatch):
     assert any(
         n.startswith("the network took this for a x, but the mesh's seam lines fit a y's panels") for n in result.notes
     )
+    # The confidence is read from the chosen type's probabilities (the head's would give ~0).
+    assert result.confidence.mean() > 0.8 and not any(n.startswith("low confidence") for n in result.notes)
     # The head stands: below the evidence bar, without the cut, a type the user gave, an unknown loop count.
     monkeypatch.setattr(infer, "SEAM_EVIDENCE_PRECISION", 0.8)
     assert infer.segment(geometry).category == "x"
