@@ -2120,6 +2120,15 @@ def _restart_stage1(system: System, Z: np.ndarray, fac1, weights: Weights, faile
     return out
 
 
+def _outline_mask(p: PanelData) -> np.ndarray:
+    """(n,) bool: the panel's outline and hole vertices."""
+    mask = np.zeros(p.n, dtype=bool)
+    mask[p.outer] = True
+    for hole in p.holes:
+        mask[hole] = True
+    return mask
+
+
 def _repair_flips(
     system: System, Z: np.ndarray, toggles: Toggles | None = None, pin_ids: np.ndarray | None = None
 ) -> np.ndarray:
@@ -2141,10 +2150,7 @@ def _repair_flips(
     for i, p in enumerate(system.panels):
         if not _flipped_count(system, Z, i):
             continue
-        fixed = np.zeros(p.n, dtype=bool)
-        fixed[p.outer] = True
-        for hole in p.holes:
-            fixed[hole] = True
+        fixed = _outline_mask(p)
         block = slice(p.offset, p.offset + p.n)
         # The whole outline held first; only if flips remain, the free open edges too.
         free_hems = fixed.copy()
@@ -2261,18 +2267,13 @@ def _unfold_outlines(system: System, Z: np.ndarray, skip=frozenset()) -> tuple[n
         # The repair below holds the outline, so it cannot uncross it: test first.
         if outline_self_intersects(uv[p.outer]):
             continue
-        fixed = np.zeros(p.n, dtype=bool)
-        fixed[p.outer] = True
-        for hole in p.holes:
-            fixed[hole] = True
-        uv, _ = repair_flips(uv, p.faces, p.V3, fixed)
+        uv, _ = repair_flips(uv, p.faces, p.V3, _outline_mask(p))
         trial = Z.copy()
         trial[block] = uv
         if not np.all(np.isfinite(uv)) or _flipped_count(system, trial, i) > _flipped_count(system, Z, i):
             continue
         moved = np.linalg.norm(uv - Z[block], axis=1)
-        interior = np.ones(p.n, dtype=bool)
-        interior[p.outer] = False
+        interior = ~_outline_mask(p)
         shorter = polyline_length(np.vstack([X, X[:1]])) - polyline_length(np.vstack([uv[p.outer], uv[p.outer][:1]]))
         area3 = 0.5 * np.linalg.norm(
             np.cross(p.V3[p.faces[:, 1]] - p.V3[p.faces[:, 0]], p.V3[p.faces[:, 2]] - p.V3[p.faces[:, 0]]), axis=1

@@ -148,7 +148,7 @@ def test_a_short_step_in_the_outline_is_bridged_not_refused():
     """A segmentation's stair step at a corner comes out as a short segment of its own
     (an L of two 11 mm legs, as on pants_1005_001's cuff with model labels); its 10 mm
     allowance folds, but the neighbours' strips cover it: the cut line bridges it."""
-    from shapely.geometry import LineString
+    from shapely.geometry import LineString, Point
 
     sides = [
         np.array([[0, 0], [200, 0]], float),
@@ -161,7 +161,7 @@ def test_a_short_step_in_the_outline_is_bridged_not_refused():
     cut = cut_polygon(piece, 10.0, 30.0)
     sew = LineString(np.concatenate([s[:-1] for s in sides] + [sides[0][:1]]))
     # Every point of the cut line at least one allowance off the sew line.
-    assert min(sew.distance(_shapely_point(q)) for q in np.asarray(cut.exterior.coords)) > 10.0 - 1e-6
+    assert min(sew.distance(Point(q)) for q in np.asarray(cut.exterior.coords)) > 10.0 - 1e-6
     # A step as long as three allowances and more is no step: its fold is refused.
     long_step = list(sides)
     long_step[1] = np.array([[200, 0], [200, 40], [211, 40]], float)
@@ -178,12 +178,6 @@ def test_a_short_step_in_the_outline_is_bridged_not_refused():
     cut = cut_polygon(Piece("skirt", segments + tuple(Segment(f"s{i}", b) for i, b in enumerate(rest))), 10.0, 30.0)
     lowest = min(y for _, y in cut.exterior.coords)
     assert -34.5 - 1e-6 <= lowest <= -30.0 + 1e-6  # the hem allowance below the zig-zag's lowest point
-
-
-def _shapely_point(q):
-    from shapely.geometry import Point
-
-    return Point(q)
 
 
 def test_self_intersecting_outline_is_refused():
