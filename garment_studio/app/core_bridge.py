@@ -383,6 +383,16 @@ def _plain_note(note: str) -> str:
             f"{m.group(2)} better, so it was segmented as a {m.group(2)}. "
             "If that is wrong, choose the garment type and segment again."
         )
+    m = re.match(
+        r"the skirt's (\d+) gores were counted and numbered on the mesh's seam lines \(the network found (\d+); ([0-9]+) %",
+        text,
+    )
+    if m:
+        return (
+            f"The skirt has {m.group(1)} gores by the seams of the mesh (the model found {m.group(2)}), so they were "
+            f"counted and numbered from the seams: {m.group(3)} % of the garment was relabelled. "
+            "Check the gores in the 3D view."
+        )
     m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)
     if m:
         return (

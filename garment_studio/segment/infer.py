@@ -11,7 +11,8 @@ skirt, pants): the number of major boundary loops rules types out, the
 network's garment-type head weighs the rest (an unsure head mixes the types'
 classes, see :func:`restrict`), and after the graph cut another type with the
 same loop count replaces the head's choice where the mesh's own seam lines fit
-its panels clearly better (see SEAM_EVIDENCE_PRECISION).
+its panels clearly better (see SEAM_EVIDENCE_PRECISION).  A gored skirt's gores
+are then counted and numbered on the seam lines (see segment.gores).
 """
 
 from __future__ import annotations
@@ -246,7 +247,7 @@ def seam_line_type(card: dict, graph, cut_graph, labels: np.ndarray, category: s
     SEAM_EVIDENCE_PRECISION), or None to keep it.
 
     ``labels`` is ``category``'s graph-cut labelling on ``cut_graph``;
-    ``labelling(type)`` gives another type's ``(prob, labels)``.  Only
+    ``labelling(type)`` gives another type's ``(prob, labels, allowed classes)``.  Only
     the types the boundary-loop count allows are tried; where it is unknown,
     none.  Returns ``(type, labelling(type), share of its boundary length on
     seam lines)`` for the best type that passes.
@@ -355,8 +356,8 @@ def segment_garment(
         Restrict the classes to the panels of this template (a Template, a
         built-in template name or a template file); None detects the garment type.
     refine : bool
-        Run the graph-cut boundary refinement (without it, the garment type is
-        the network's: the seam-line check needs the cut's boundaries).
+        Run the graph-cut boundary refinement (without it, the garment type and
+        a gored skirt's gores are the network's: the seam-line checks need the cut).
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
     mirror_average : bool
@@ -442,18 +443,36 @@ def segment_garment(
         def labelling(other):
             other_prob, other_allowed, _ = restrict(raw, card, graph, category=other)
             other_prob = full_resolution(other_prob)
-            return other_prob, cut(other_prob, other_allowed)
+            return other_prob, cut(other_prob, other_allowed), other_allowed
 
         better = seam_line_type(card, graph, cut_graph, labels, category, labelling)
         if better is not None:
             network_type = category
-            category, (prob, labels), share = better
+            category, (prob, labels, allowed), share = better
             notes = [n for n in notes if not n.startswith("unsure of the garment type")]
             notes.append(
                 f"the network took this for a {network_type}, but the mesh's seam lines fit a {category}'s panels "
                 f"({100 * share:.0f} % of the boundaries on seam lines): segmented as a {category}; "
                 "choose the type if this is wrong"
             )
+    if refine:
+        from garment_studio.segment.features import normalised_vertices
+        from garment_studio.segment.gores import GORE_CLASS, gore_data_term
+
+        centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
+        regored = gore_data_term(prob, labels, card["classes"], centroids, cut_graph)
+        # A template the user chose sets the gores there may be.
+        if regored is not None and (template is None or np.isin(regored[1], allowed).all()):
+            network_gores = sum(bool(GORE_CLASS.match(card["classes"][i])) for i in np.unique(labels))
+            before = labels
+            prob, gore_columns, found = regored
+            labels = cut(prob, np.union1d(allowed, gore_columns))
+            changed = float(cut_graph.area[labels != before].sum() / cut_graph.area.sum())
+            if network_gores != found or changed > 0.05:
+                notes.append(
+                    f"the skirt's {found} gores were counted and numbered on the mesh's seam lines "
+                    f"(the network found {network_gores}; {100 * changed:.0f} % of the garment relabelled)"
+                )
     timings["graphcut"] = time.perf_counter() - t
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:

@@ -13,6 +13,10 @@ OVERRULED = (
     "the network took this for a dress, but the mesh's seam lines fit a tshirt's panels "
     "(78 % of the boundaries on seam lines): segmented as a tshirt; choose the type if this is wrong"
 )
+GORES = (
+    "the skirt's 10 gores were counted and numbered on the mesh's seam lines "
+    "(the network found 7; 61 % of the garment relabelled)"
+)
 
 
 def test_model_result_notes_reach_the_app_segmentation():
@@ -28,7 +32,7 @@ def test_model_result_notes_reach_the_app_segmentation():
 
 
 def test_notes_in_plain_words():
-    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED)]
+    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES)]
     assert words[0].startswith("The model is unsure what kind of garment this is (tshirt 55 %, dress 40 %)")
     assert "choose the garment type and segment again" in words[0]
     assert words[1].startswith("The model is not sure of these labels (mean confidence 0.41): this may not be a tshirt")
@@ -38,6 +42,8 @@ def test_notes_in_plain_words():
         "The model took this for a dress, but the seams of the mesh match the panels of a tshirt"
     )
     assert "segmented as a tshirt" in words[4] and "choose the garment type and segment again" in words[4]
+    assert words[5].startswith("The skirt has 10 gores by the seams of the mesh (the model found 7)")
+    assert "61 % of the garment was relabelled" in words[5]
 
 
 def test_small_pieces_by_area_and_confidence():

@@ -1,0 +1,143 @@
+"""Gored skirts: the gores counted and numbered from the mesh's seam lines.
+
+A many-panel (gored) skirt's panels are named by number, ``skirt_panel_0`` to
+``skirt_panel_<N-1>``, in GarmentCode's order: by angle around the body's up
+axis, counter-clockwise seen from above (from the front towards the garment
+frame's +right), gore 0 the one on the -right side.  The network cannot count
+gores on a design it has not seen: the corpus has three gored garments (7, 8
+and 10 gores), and a model trained without one of them labels the held-out
+garment's gores with the count and the numbering of the others (10-19 % of its
+faces right, leave-one-design-out).  A simulated garment is meshed panel by
+panel, so its gore seams show as long vertical seam lines
+(mesh.topology.seam_line_edges); where the network calls the skirt gored, this
+module counts those seams and hands the graph cut a data term in which every
+face belongs to the gore between its two nearest seams (distances over the
+surface, so the deep folds of a flared skirt do not mix gores up).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+GORE_CLASS = re.compile(r"skirt_panel_(\d+)$")
+# The network must give gore classes to at least this share of the skirt's body
+# (its panels other than the waistband and the godets) for the gores to be recounted.
+MIN_GORE_SHARE = 0.5
+MIN_GORES = 3
+# A seam: a peak of the seam-line length over the angle around the up axis (1-degree
+# bins, smoothed over 3 degrees) holding at least this share of the strongest peak's
+# length.  Corpus gored garments: true seams 0.26-1.0 of the strongest, other peaks
+# 0.05 or less (seam lines off the gore seams: waist shaping, stray straight chains).
+SEAM_PEAK_SHARE = 0.2
+# ... and at least this much seam-line length per unit of the skirt's height (a seam
+# running the whole height with no gaps has 1).
+SEAM_PEAK_MIN = 0.05
+BIN_DEG = 1.0
+SMOOTH_DEG = 3.0
+# Weight of the seam-distance gore in the data term (the rest is spread over all gores);
+# the graph cut then moves the boundaries onto the seam lines between them.
+GORE_CONFIDENCE = 0.9
+
+
+def _angles(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Degrees around the up axis (garment frame: right, up, front), 0 at the front."""
+    d = points - centre
+    return np.degrees(np.arctan2(d[:, 0], d[:, 2]))
+
+
+def gore_seams(centroids, region, pairs, pair_length, on_line):
+    """The gore seams in ``region`` (m,) bool.
+
+    Returns ``(centre, angles (K,) sorted, pair ids of seam-line edges inside the
+    region, their angles)``; ``centre`` is the region's mean face centroid.
+    """
+    centre = centroids[region].mean(axis=0)
+    inside = np.flatnonzero(region[pairs[:, 0]] & region[pairs[:, 1]] & on_line)
+    mid = 0.5 * (centroids[pairs[inside, 0]] + centroids[pairs[inside, 1]])
+    theta = _angles(mid, centre)
+    bins = int(round(360 / BIN_DEG))
+    hist = np.bincount(((theta + 180) / BIN_DEG).astype(np.int64) % bins, weights=pair_length[inside], minlength=bins)
+    from scipy.ndimage import gaussian_filter1d
+
+    smooth = gaussian_filter1d(hist, SMOOTH_DEG / BIN_DEG, mode="wrap")
+    peaks = np.flatnonzero((smooth >= np.roll(smooth, 1)) & (smooth > np.roll(smooth, -1)))
+    half = int(np.ceil(3 * SMOOTH_DEG / BIN_DEG))
+    height = float(np.ptp(centroids[region, 1])) or 1.0
+    mass = np.array([hist[(p + np.arange(-half, half + 1)) % bins].sum() for p in peaks]) / height
+    keep = (mass >= SEAM_PEAK_MIN) & (mass >= SEAM_PEAK_SHARE * (mass.max() if len(mass) else 0.0))
+    angles = np.sort((peaks[keep] + 0.5) * BIN_DEG - 180)
+    return centre, angles, inside, theta
+
+
+def _seam_distances(centroids, region, pairs, seam_pairs, seam_of_pair, k_seams):
+    """(K, r) surface distance (over face centroids) from each seam to the region's faces."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    rows = np.flatnonzero(region)
+    pos = np.full(len(region), -1, dtype=np.int64)
+    pos[rows] = np.arange(len(rows))
+    both = region[pairs[:, 0]] & region[pairs[:, 1]]
+    a, b = pos[pairs[both, 0]], pos[pairs[both, 1]]
+    w = np.linalg.norm(centroids[pairs[both, 0]] - centroids[pairs[both, 1]], axis=1) + 1e-12
+    graph = sp.coo_matrix((np.r_[w, w], (np.r_[a, b], np.r_[b, a])), shape=(len(rows), len(rows))).tocsr()
+    dist = np.full((k_seams, len(rows)), np.inf)
+    for k in range(k_seams):
+        sources = np.unique(pos[pairs[seam_pairs[seam_of_pair == k]].reshape(-1)])
+        if len(sources):
+            dist[k] = dijkstra(graph, indices=sources, min_only=True)
+    return rows, dist
+
+
+def gore_data_term(prob, labels, classes, centroids, graph):
+    """The data term with the skirt's gores recounted from the seam lines, or None.
+
+    ``prob`` (m, C) face probabilities, ``labels`` (m,) the cut's labels (class
+    indices into ``classes``), ``centroids`` (m, 3) face centroids in the garment
+    frame, ``graph`` the cut's face pairs (with ``pair_continuation``).  None
+    unless the labels call the skirt gored, the mesh shows seam lines and
+    MIN_GORES or more gore seams are found, no more than ``classes`` has gore
+    classes.  Otherwise returns ``(prob, gore class indices, found)``: on the
+    skirt's body the gore columns hold the body's probability, mostly the gore
+    between the face's two nearest seams; ``found`` is the number of gores.
+    """
+    from garment_studio.mesh.topology import seam_line_edges
+
+    gore_class = {int(m.group(1)): i for i, c in enumerate(classes) if (m := GORE_CLASS.match(c))}
+    is_gore = np.zeros(len(classes), dtype=bool)
+    is_gore[list(gore_class.values())] = True
+    body = np.array([c.startswith("skirt_") and not c.startswith("skirt_insert") for c in classes])
+    region = body[labels]
+    if graph.pair_continuation is None or not region.any() or is_gore[labels[region]].mean() < MIN_GORE_SHARE:
+        return None
+    on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+    centre, seams, seam_pairs, seam_theta = gore_seams(centroids, region, graph.pairs, graph.pair_length, on_line)
+    k_seams = len(seams)
+    if k_seams < MIN_GORES or any(n not in gore_class for n in range(k_seams)):
+        return None
+    # Each seam-line edge belongs to the nearest seam, if within 0.4 of the gap to the next.
+    off = np.abs((seam_theta[:, None] - seams[None, :] + 180) % 360 - 180)
+    nearest = off.argmin(axis=1)
+    gap = np.minimum(np.diff(np.r_[seams[-1] - 360, seams]), np.diff(np.r_[seams, seams[0] + 360]))
+    seam_of_pair = np.where(off[np.arange(len(nearest)), nearest] < 0.4 * gap[nearest], nearest, -1)
+    rows, dist = _seam_distances(centroids, region, graph.pairs, seam_pairs, seam_of_pair, k_seams)
+    # Gore j lies between seams j-1 and j (by angle): a face whose two nearest seams
+    # are neighbours is in the gore between them; otherwise its angle decides.
+    order = np.argsort(dist, axis=0)
+    first, second = order[0], order[1]
+    between = np.where((second - first) % k_seams == 1, second, np.where((first - second) % k_seams == 1, first, -1))
+    by_angle = np.searchsorted(seams, _angles(centroids[rows], centre)) % k_seams
+    gore_of_face = np.where(between >= 0, between, by_angle)
+    # Numbering: gore 0 is the one whose middle is nearest the -right side (-90 degrees).
+    middle = seams - 0.5 * ((seams - np.roll(seams, 1)) % 360)
+    zero = int(np.argmin(np.abs((middle + 90 + 180) % 360 - 180)))
+    columns = np.array([gore_class[n] for n in (np.arange(k_seams) - zero) % k_seams])
+    out = np.array(prob, dtype=np.float64, copy=True)
+    mass = out[np.ix_(rows, np.flatnonzero(body))].sum(axis=1)
+    out[np.ix_(rows, np.flatnonzero(body))] = 0.0
+    share = np.full((len(rows), k_seams), (1.0 - GORE_CONFIDENCE) / k_seams)
+    share[np.arange(len(rows)), gore_of_face] += GORE_CONFIDENCE
+    out[np.ix_(rows, columns)] = mass[:, None] * share
+    return out, np.sort(columns), k_seams

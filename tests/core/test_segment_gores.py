@@ -1,0 +1,81 @@
+"""Gored skirts: the gores are counted and numbered from the mesh's seam lines (segment.gores)."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+from garment_studio.pattern.labels import canonical_labels
+from garment_studio.segment.features import face_pairs, normalised_vertices
+from garment_studio.segment.gores import gore_data_term
+from garment_studio.segment.graphcut import refine
+from garment_studio.segment.train import class_labels
+
+pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+GORE = re.compile(r"skirt_panel_(\d+)$")
+CLASSES = canonical_labels()
+
+
+def _one_hot(labels: np.ndarray) -> np.ndarray:
+    prob = np.full((len(labels), len(CLASSES)), 1e-3)
+    prob[np.arange(len(labels)), labels] = 1.0
+    return prob / prob.sum(axis=1, keepdims=True)
+
+
+@pytest.fixture(scope="module")
+def gored():
+    """The smallest corpus garment with a many-panel skirt: (garment, true class per face, gore count)."""
+    found = [cg for cg in iter_corpus() if "skirt_panel_2" in set(cg.load(labels=True).label_names)]
+    if not found:
+        pytest.skip("no many-panel skirt in the corpus")
+    garment = min(found, key=lambda c: c.mesh_path.stat().st_size).load()
+    truth = class_labels(garment, CLASSES)
+    gores = sum(bool(GORE.match(CLASSES[k])) for k in np.unique(truth))
+    return garment, truth, gores
+
+
+def _renumbered(truth: np.ndarray, number) -> np.ndarray:
+    """``truth`` with every gore k labelled as gore ``number(k)`` instead."""
+    out = truth.copy()
+    for k in np.unique(truth):
+        if m := GORE.match(CLASSES[k]):
+            out[truth == k] = CLASSES.index(f"skirt_panel_{number(int(m.group(1)))}")
+    return out
+
+
+def test_gores_are_counted_and_numbered_from_the_seam_lines(gored):
+    """A labelling with half the gores (each pair merged, numbered from 1) becomes the
+    true one: the count, the numbering and the boundaries come from the seam lines."""
+    garment, truth, gores = gored
+    graph = face_pairs(garment)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    wrong = _renumbered(truth, lambda k: 1 + k // 2)
+    gore_faces = np.isin(truth, [CLASSES.index(f"skirt_panel_{k}") for k in range(gores)])
+    assert np.mean(wrong[gore_faces] == truth[gore_faces]) < 0.5
+    prob, columns, found = gore_data_term(_one_hot(wrong), wrong, CLASSES, centroids, graph)
+    assert found == gores
+    assert sorted(CLASSES[c] for c in columns) == sorted(f"skirt_panel_{k}" for k in range(gores))
+    # The data term alone (gore between the two nearest seams) ...
+    assert np.mean(prob.argmax(axis=1)[gore_faces] == truth[gore_faces]) > 0.9
+    # ... and after the cut, which moves the boundaries onto the seam lines.
+    allowed = np.union1d(np.unique(truth), columns)
+    labels = refine(prob, graph, rings=16, allowed=allowed, zone_weight=0.06)
+    assert np.mean(labels == truth) > 0.97
+    # The rest of the garment is left as it was labelled.
+    assert np.array_equal(prob.argmax(axis=1)[~gore_faces], wrong[~gore_faces])
+
+
+def test_no_recount_without_seam_lines_or_gores(gored):
+    garment, truth, _ = gored
+    graph = face_pairs(garment)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    # A remesh or a scan: no seam lines, nothing to count.
+    assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, replace(graph, pair_continuation=None)) is None
+    # A skirt the labels do not call gored (its gores all named the front) is left alone.
+    is_gore = np.array([bool(GORE.match(c)) for c in CLASSES])
+    one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
+    assert gore_data_term(_one_hot(one_panel), one_panel, CLASSES, centroids, graph) is None
