@@ -12,18 +12,22 @@ panel, so its gore seams show as long vertical seam lines
 (mesh.topology.seam_line_edges); where the network calls the skirt gored, this
 module counts those seams and hands the graph cut a data term in which every
 face belongs to the gore between its two nearest seams (distances over the
-surface, so the deep folds of a flared skirt do not mix gores up).
+surface, so the deep folds of a flared skirt do not mix gores up).  Where the
+network calls the skirt gored, segment.infer takes the recount; where it does
+not (a model that never saw a gored skirt calls one a front and a back), only if
+the recount's boundaries follow the seam lines clearly better.
 """
 
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
 GORE_CLASS = re.compile(r"skirt_panel_(\d+)$")
-# The network must give gore classes to at least this share of the skirt's body
-# (its panels other than the waistband and the godets) for the gores to be recounted.
+# The labels call the skirt gored where they give gore classes to at least this share
+# of the skirt's body (its panels other than the waistband and the godets).
 MIN_GORE_SHARE = 0.5
 MIN_GORES = 3
 # A seam: a peak of the seam-line length over the angle around the up axis (1-degree
@@ -39,6 +43,17 @@ SMOOTH_DEG = 3.0
 # Weight of the seam-distance gore in the data term (the rest is spread over all gores);
 # the graph cut then moves the boundaries onto the seam lines between them.
 GORE_CONFIDENCE = 0.9
+
+
+@dataclass(frozen=True)
+class GoreRecount:
+    """What :func:`gore_data_term` found."""
+
+    prob: np.ndarray  # (m, C) the data term, the skirt's gores recounted
+    columns: np.ndarray  # the gore classes found, sorted
+    found: int  # the number of gores
+    called_gored: bool  # whether the labels gave gore classes to MIN_GORE_SHARE of the skirt's body
+    region: np.ndarray  # (m,) bool, the skirt's body in the labels
 
 
 def _angles(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
@@ -97,11 +112,12 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     ``prob`` (m, C) face probabilities, ``labels`` (m,) the cut's labels (class
     indices into ``classes``), ``centroids`` (m, 3) face centroids in the garment
     frame, ``graph`` the cut's face pairs (with ``pair_continuation``).  None
-    unless the labels call the skirt gored, the mesh shows seam lines and
-    MIN_GORES or more gore seams are found, no more than ``classes`` has gore
-    classes.  Otherwise returns ``(prob, gore class indices, found)``: on the
-    skirt's body the gore columns hold the body's probability, mostly the gore
-    between the face's two nearest seams; ``found`` is the number of gores.
+    unless the labels have a skirt, the mesh shows seam lines and MIN_GORES or
+    more gore seams are found on the skirt, no more than ``classes`` has gore
+    classes.  Otherwise a :class:`GoreRecount`: on the skirt's body its ``prob``
+    has the body's probability in the gore columns, mostly the gore between the
+    face's two nearest seams.  Where the labels do not call the skirt gored, the
+    seams may be godets', darts' or other straight chains: see segment.infer.
     """
     from garment_studio.mesh.topology import seam_line_edges
 
@@ -110,8 +126,9 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     is_gore[list(gore_class.values())] = True
     body = np.array([c.startswith("skirt_") and not c.startswith("skirt_insert") for c in classes])
     region = body[labels]
-    if graph.pair_continuation is None or not region.any() or is_gore[labels[region]].mean() < MIN_GORE_SHARE:
+    if graph.pair_continuation is None or not region.any():
         return None
+    called_gored = bool(is_gore[labels[region]].mean() >= MIN_GORE_SHARE)
     on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
     centre, seams, seam_pairs, seam_theta = gore_seams(centroids, region, graph.pairs, graph.pair_length, on_line)
     k_seams = len(seams)
@@ -140,4 +157,4 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     share = np.full((len(rows), k_seams), (1.0 - GORE_CONFIDENCE) / k_seams)
     share[np.arange(len(rows)), gore_of_face] += GORE_CONFIDENCE
     out[np.ix_(rows, columns)] = mass[:, None] * share
-    return out, np.sort(columns), k_seams
+    return GoreRecount(out, np.sort(columns), k_seams, called_gored, region)

@@ -305,19 +305,22 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     return cols[one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)]
 
 
-def seam_line_fit(labels: np.ndarray, graph) -> tuple[float, float]:
+def seam_line_fit(labels: np.ndarray, graph, faces: np.ndarray | None = None) -> tuple[float, float]:
     """How well a labelling's boundaries follow the mesh's own seam lines.
 
     Returns ``(precision, recall)``: the share of the boundary length that runs on
     seam lines (see mesh.topology.seam_line_edges), and the share of the seam
     lines' length that a boundary runs on; ``(0, 0)`` where the mesh shows no
     seam lines (scans, remeshed copies, meshes without ``pair_continuation``).
+    With ``faces`` (m,) bool, only the edges of those faces count.
     """
     if graph.pair_continuation is None or not len(graph.pairs):
         return 0.0, 0.0
     on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
     boundary = labels[graph.pairs[:, 0]] != labels[graph.pairs[:, 1]]
     length = graph.pair_length
+    if faces is not None:
+        length = np.where(faces[graph.pairs[:, 0]] | faces[graph.pairs[:, 1]], length, 0.0)
     line_length, boundary_length = float(length[on_line].sum()), float(length[boundary].sum())
     if line_length <= 0 or boundary_length <= 0:
         return 0.0, 0.0

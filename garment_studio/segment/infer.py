@@ -261,21 +261,63 @@ def seam_line_type(card: dict, graph, cut_graph, labels: np.ndarray, category: s
     if not seam_line_edges(cut_graph.pair_continuation, cut_graph.pair_length).any():
         return None  # a scan or a remesh: no evidence, so no other type is cut for nothing
 
-    def f1(fit):
-        precision, recall = fit
-        return 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
-
     head_fit = seam_line_fit(labels, cut_graph)
-    bar, best = SEAM_EVIDENCE_GAIN * f1(head_fit), None
+    best, bar = None, 0.0
     for other in np.array(card["categories"])[fits]:
         other = str(other)
         if other == category or other not in card.get("category_classes", {}):
             continue
         result = labelling(other)
         fit = seam_line_fit(result[1], cut_graph)
-        if fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and f1(fit) > bar:
-            bar, best = f1(fit), (other, result, fit[0])
+        if seam_evidence(fit, head_fit) and _f1(fit) > bar:
+            best, bar = (other, result, fit[0]), _f1(fit)
     return best
+
+
+def _f1(fit) -> float:
+    precision, recall = fit
+    return 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+
+
+def seam_evidence(fit, head_fit) -> bool:
+    """Whether a labelling's :func:`graphcut.seam_line_fit` ``fit`` is evidence enough
+    against the network's own labelling's ``head_fit``: at least
+    SEAM_EVIDENCE_PRECISION of its boundaries on seam lines, as much of the seam
+    lines followed, and an F1 of the two higher by SEAM_EVIDENCE_GAIN."""
+    return fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and _f1(fit) > SEAM_EVIDENCE_GAIN * _f1(head_fit)
+
+
+def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template, cut):
+    """``(prob, labels, note or None)`` with a gored skirt's gores counted and numbered
+    on the mesh's seam lines (segment.gores), or None to keep ``labels``.
+
+    Taken where the labels call the skirt gored; otherwise only on
+    :func:`seam_evidence` against ``labels`` on the skirt (the seams found may be
+    godets').  With a ``template``, only if its panels have the gores found.
+    ``cut(prob, allowed)`` runs the graph cut.
+    """
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import GORE_CLASS, gore_data_term
+    from garment_studio.segment.graphcut import seam_line_fit
+
+    centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
+    recount = gore_data_term(prob, labels, classes, centroids, cut_graph)
+    if recount is None or (template is not None and not np.isin(recount.columns, allowed).all()):
+        return None
+    gore_labels = cut(recount.prob, np.union1d(allowed, recount.columns))
+    if not recount.called_gored and not seam_evidence(
+        seam_line_fit(gore_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
+    ):
+        return None
+    network_gores = sum(bool(GORE_CLASS.match(classes[i])) for i in np.unique(labels))
+    changed = float(cut_graph.area[gore_labels != labels].sum() / cut_graph.area.sum())
+    note = None
+    if network_gores != recount.found or changed > 0.05:
+        note = (
+            f"the skirt's {recount.found} gores were counted and numbered on the mesh's seam lines "
+            f"(the network found {network_gores}; {100 * changed:.0f} % of the garment relabelled)"
+        )
+    return recount.prob, gore_labels, note
 
 
 def garment_type_weights(card: dict, graph, category_prob) -> np.ndarray:
@@ -456,23 +498,10 @@ def segment_garment(
                 "choose the type if this is wrong"
             )
     if refine:
-        from garment_studio.segment.features import normalised_vertices
-        from garment_studio.segment.gores import GORE_CLASS, gore_data_term
-
-        centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
-        regored = gore_data_term(prob, labels, card["classes"], centroids, cut_graph)
-        # A template the user chose sets the gores there may be.
-        if regored is not None and (template is None or np.isin(regored[1], allowed).all()):
-            network_gores = sum(bool(GORE_CLASS.match(card["classes"][i])) for i in np.unique(labels))
-            before = labels
-            prob, gore_columns, found = regored
-            labels = cut(prob, np.union1d(allowed, gore_columns))
-            changed = float(cut_graph.area[labels != before].sum() / cut_graph.area.sum())
-            if network_gores != found or changed > 0.05:
-                notes.append(
-                    f"the skirt's {found} gores were counted and numbered on the mesh's seam lines "
-                    f"(the network found {network_gores}; {100 * changed:.0f} % of the garment relabelled)"
-                )
+        recount = recount_gores(prob, labels, card["classes"], geometry, cut_graph, allowed, template, cut)
+        if recount is not None:
+            prob, labels, note = recount
+            notes += [note] if note else []
     timings["graphcut"] = time.perf_counter() - t
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:

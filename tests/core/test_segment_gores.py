@@ -56,26 +56,82 @@ def test_gores_are_counted_and_numbered_from_the_seam_lines(gored):
     wrong = _renumbered(truth, lambda k: 1 + k // 2)
     gore_faces = np.isin(truth, [CLASSES.index(f"skirt_panel_{k}") for k in range(gores)])
     assert np.mean(wrong[gore_faces] == truth[gore_faces]) < 0.5
-    prob, columns, found = gore_data_term(_one_hot(wrong), wrong, CLASSES, centroids, graph)
-    assert found == gores
-    assert sorted(CLASSES[c] for c in columns) == sorted(f"skirt_panel_{k}" for k in range(gores))
+    recount = gore_data_term(_one_hot(wrong), wrong, CLASSES, centroids, graph)
+    assert recount.found == gores and recount.called_gored
+    assert sorted(CLASSES[c] for c in recount.columns) == sorted(f"skirt_panel_{k}" for k in range(gores))
+    prob = recount.prob
     # The data term alone (gore between the two nearest seams) ...
     assert np.mean(prob.argmax(axis=1)[gore_faces] == truth[gore_faces]) > 0.9
     # ... and after the cut, which moves the boundaries onto the seam lines.
-    allowed = np.union1d(np.unique(truth), columns)
+    allowed = np.union1d(np.unique(truth), recount.columns)
     labels = refine(prob, graph, rings=16, allowed=allowed, zone_weight=0.06)
     assert np.mean(labels == truth) > 0.97
     # The rest of the garment is left as it was labelled.
     assert np.array_equal(prob.argmax(axis=1)[~gore_faces], wrong[~gore_faces])
 
 
-def test_no_recount_without_seam_lines_or_gores(gored):
+def test_no_recount_without_seam_lines_or_a_skirt(gored):
     garment, truth, _ = gored
     graph = face_pairs(garment)
     centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     # A remesh or a scan: no seam lines, nothing to count.
     assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, replace(graph, pair_continuation=None)) is None
-    # A skirt the labels do not call gored (its gores all named the front) is left alone.
+    # A skirt the labels do not call gored (its gores all named the front): the seams
+    # are found, but the labels are not called gored (segment.infer then asks for evidence).
     is_gore = np.array([bool(GORE.match(c)) for c in CLASSES])
     one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
-    assert gore_data_term(_one_hot(one_panel), one_panel, CLASSES, centroids, graph) is None
+    assert not gore_data_term(_one_hot(one_panel), one_panel, CLASSES, centroids, graph).called_gored
+    # No skirt: nothing to count.
+    no_skirt = np.where(is_gore[truth], CLASSES.index("torso_front_left"), truth)
+    no_skirt[np.isin(no_skirt, [CLASSES.index(c) for c in CLASSES if c.startswith("skirt_")])] = 0
+    assert gore_data_term(_one_hot(no_skirt), no_skirt, CLASSES, centroids, graph) is None
+
+
+def _cut(graph):
+    from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+
+    return lambda prob, allowed: refine(
+        prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT
+    )
+
+
+def test_a_gored_skirt_called_one_panel_is_recounted_on_seam_evidence(gored):
+    """Labels that do not call the skirt gored (a model that never saw one) are replaced
+    only because the recount's boundaries run on the seam lines and theirs do not."""
+    from garment_studio.segment.infer import recount_gores
+
+    garment, truth, gores = gored
+    graph = face_pairs(garment)
+    is_gore = np.array([bool(GORE.match(c)) for c in CLASSES])
+    one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
+    allowed = np.union1d(np.unique(truth), np.unique(one_panel))
+    prob, labels, note = recount_gores(
+        _one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, None, _cut(graph)
+    )
+    assert np.mean(labels == truth) > 0.97
+    assert note.startswith(
+        f"the skirt's {gores} gores were counted and numbered on the mesh's seam lines (the network found 0;"
+    )
+    # A template (its panels the allowed classes) without those gores keeps the labels.
+    template_classes = np.unique(one_panel)
+    kept = recount_gores(
+        _one_hot(one_panel), one_panel, CLASSES, garment, graph, template_classes, "a template", _cut(graph)
+    )
+    assert kept is None
+
+
+def test_godet_seams_are_not_taken_for_gores():
+    """A skirt with godets (inserts sewn into slits) shows partial vertical seams that
+    count as gore seams, but cutting the skirt into gores there follows the seam
+    lines no better: its labels stay."""
+    from garment_studio.segment.infer import recount_gores
+
+    found = [cg for cg in iter_corpus() if any(n.startswith("ins_") for n in cg.load().label_names)]
+    if not found:
+        pytest.skip("no skirt with godets in the corpus")
+    garment = min(found, key=lambda c: c.mesh_path.stat().st_size).load()
+    truth = class_labels(garment, CLASSES)
+    graph = face_pairs(garment)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, graph) is not None  # seams are found
+    assert recount_gores(_one_hot(truth), truth, CLASSES, garment, graph, np.unique(truth), None, _cut(graph)) is None
