@@ -27,6 +27,7 @@ TOGGLE_NAMES = (
     "boundary_curves",
     "inner_symmetry",
     "seam_symmetry",
+    "mirror_pieces",
     "straighten_bent",
     "true_seams",
     "stretch_prior",
@@ -36,6 +37,7 @@ TOGGLE_LABELS = {
     "boundary_curves": "Boundary: curves",
     "inner_symmetry": "Inner symmetry",
     "seam_symmetry": "Seam symmetry",
+    "mirror_pieces": "Left and right pieces mirror images",
     "straighten_bent": "Straighten lines the drape bends",
     "true_seams": "True seam lines",
     "stretch_prior": "Stretch prior: cut stretched panels narrower",
@@ -155,8 +157,9 @@ class FlattenSettings:
     def from_json(cls, data: dict) -> FlattenSettings:
         w = {**PAPER_WEIGHTS, **{k: float(v) for k, v in data.get("weights", {}).items()}}
         saved = data.get("toggles", {})
-        # Projects saved before the stretch prior existed were flattened without it.
-        t = {**TOGGLE_DEFAULTS, **({"stretch_prior": False} if saved else {}), **{k: bool(v) for k, v in saved.items()}}
+        # Projects saved before the stretch prior and the mirror pairs existed were flattened without them.
+        before = {"stretch_prior": False, "mirror_pieces": False} if saved else {}
+        t = {**TOGGLE_DEFAULTS, **before, **{k: bool(v) for k, v in saved.items()}}
         return cls(tuple((k, w[k]) for k in WEIGHT_NAMES), tuple((k, t[k]) for k in TOGGLE_NAMES))
 
 
@@ -648,6 +651,7 @@ def _weights_toggles(settings: FlattenSettings):
         curve=t["boundary_curves"],
         inner=t["inner_symmetry"],
         seam=t["seam_symmetry"],
+        mirror=t["mirror_pieces"],
         bent=t["straighten_bent"] and t["boundary_straight"],
     )
     return weights, toggles

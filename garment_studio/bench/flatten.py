@@ -586,11 +586,25 @@ def run(args) -> int:
         straight = np.sum([r["held"]["straight"] for r in rows], axis=0)
         curve = np.sum([r["held"]["curve"] for r in rows], axis=0)
         seams = np.sum([r["seams_held"] for r in rows], axis=0)
+        sym = {
+            kind: np.sum(
+                [
+                    [s["enforced_pairs"], s["pairs"]]
+                    for r in rows
+                    for s in r["rows"]["ours, constraints on"][1]["symmetry"]
+                    if s["inner"] == (kind == "inner")
+                ]
+                or [[0, 0]],
+                axis=0,
+            )
+            for kind in ("inner", "mirror")
+        }
         out.append(
             f"- template segments held as constraints: {straight[0] + curve[0]}/{straight[1] + curve[1]} "
             f"({100 * (straight[0] + curve[0]) / max(straight[1] + curve[1], 1):.1f} %): straight "
             f"{straight[0]}/{straight[1]}, curves {curve[0]}/{curve[1]}; seams held to their length "
-            f"{seams[0]}/{seams[1]}"
+            f"{seams[0]}/{seams[1]}; symmetry pairs enforced: within a piece {sym['inner'][0]}/{sym['inner'][1]}, "
+            f"between pieces {sym['mirror'][0]}/{sym['mirror'][1]}"
         )
         flips = sum(r["rows"]["ours, constraints on"][1]["total"]["flipped"] for r in rows)
         flips_off = sum(r["rows"]["ours, constraints off"][1]["total"]["flipped"] for r in rows)

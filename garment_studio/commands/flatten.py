@@ -38,9 +38,9 @@ def add_arguments(parser) -> None:
         "garment's own; by default such segments are left free and reported)",
     )
     parser.add_argument(
-        "--mirror",
+        "--no-mirror",
         action="store_true",
-        help="also make left and right pieces congruent (template mirror pairs; off by default, see the report)",
+        help="do not make left and right pieces congruent (the template's mirror pairs; on by default)",
     )
     parser.add_argument(
         "--no-truing",
@@ -136,7 +136,7 @@ def run(args) -> int:
         curve=not (args.no_boundary or args.no_curves),
         inner=not args.no_symmetry,
         seam=not (args.no_symmetry or args.no_seams),
-        mirror=bool(args.mirror) and not args.no_symmetry,
+        mirror=not (args.no_symmetry or args.no_mirror),
         bent=bool(args.straighten_bent) and not args.no_boundary,
     )
     garment = load_garment(args)

@@ -42,8 +42,9 @@ mm or m and at 5k or 30k faces::
   layout minus the sides' true polyline length difference), so the fixed
   point has the true lengths equal; with target 0 the linearisation error left
   up to 1.5 mm on plain seams.  Cross-panel mirror pairs (left and right
-  pieces congruent, eq. 14's reflection) are a separate toggle, ``mirror``,
-  off by default (see :class:`Toggles`).
+  pieces congruent, eq. 14's reflection) are a separate toggle, ``mirror``:
+  linear rows through the reflection between the two pieces fitted after
+  stage 1, like inner symmetry's (see :func:`_symmetry_rows`).
 
 Constraints that the draped panel contradicts (a "straight" segment bending
 by more than STRAIGHT_LIMIT, a curve its spline cannot follow, a seam whose
@@ -102,18 +103,14 @@ SMOOTH_SCALE = 1e-5
 # Seam length term: a length error dL on a seam costs about SEAM_LENGTH_SCALE * dL^2
 # / panel area, against about dL^2 / area for the stretch terms to change it.
 SEAM_LENGTH_SCALE = 100.0
-# Symmetry targets are refitted every local step; as stiff as the line terms they
-# would freeze the key nodes (each step can only move them to the average of where
-# both sides are), so they are softer: a 1 mm residual on a 0.5 m piece still
-# costs about as much as the whole piece's stretch.
-SYM_STIFFNESS = 0.1
-# Inner (one panel's own) symmetry is linear instead: the key nodes of mirrored
-# segments reflect through an axis whose direction is fitted after stage 1 and whose
-# offset is free, as stiff as the straight lines.  Refitted targets froze the key
-# nodes wherever the first stage-2 step put them (their target is the symmetric
-# average of where they are): with the long sides of a flared gore held straight
-# that left dress_2002_004's skirt_panel_5 4 % too wide at the waist (D 0.0104
-# without symmetry, 0.0316 with it, still 0.0297 after 60 iterations).
+# Symmetry is linear (see _symmetry_rows): the key nodes of mirrored segments map
+# through a reflection fitted after stage 1 (a panel's own axis, whose offset is
+# free, or the reflection between two pieces, wherever they lie), as stiff as the
+# straight lines.  Targets refitted every local step (the symmetric average of where
+# the key nodes are) froze the key nodes wherever the first stage-2 step put them:
+# with the long sides of a flared gore held straight that left dress_2002_004's
+# skirt_panel_5 4 % too wide at the waist (D 0.0104 without symmetry, 0.0316 with
+# it, still 0.0297 after 60 iterations), and a flared cuff its stage-1 width.
 SYM_LINEAR_STIFFNESS = 1.0
 # Seam lengths join a cold solve only after the first third of stage 2, and which
 # seams are held is decided on the layout then: a straightened line can give a side
@@ -185,8 +182,12 @@ MAX_EASE = 0.015
 # deviation and skirt_1003_001's D reached 2.01x ARAP's.
 SEAM_FREE_MM = 3.0
 # Mirror pairs whose key nodes do not mirror within this share of the panel size
-# after stage 1 are not enforced (see _consistent_pairs).
-SYM_LIMIT = 0.005
+# after stage 1 are not enforced (see _consistent_pairs).  Corpus, built-in templates,
+# with Toggles.mirror: pairs held within a piece / between pieces, panels within
+# 1.1x libigl ARAP's truth deviation, mean truth rms: 0.005: 39/162, 212/416,
+# 216/235, 7.16 mm; 0.01: 75, 312, 214, 7.15 mm; 0.02: 95, 358, 211 (under the
+# issue's 90 %), 7.18 mm.
+SYM_LIMIT = 0.01
 # A curve whose stage-1 outline is farther than this share of its length from its
 # best spline is not smoothed (see _fit_segments).  Most of those are single cubics in
 # the template (4 control points) that the drape bends by a few mm (median 2.5).
@@ -217,8 +218,6 @@ JITTER_MIN_VERTICES = 12
 # panels at 0.5:1, but for only 65 % at 5:1 (the anisotropic term lets shear
 # grow where the draped cloth stretched around the body).
 STRETCH_SCALE = 0.1
-# Over-relaxing the symmetry targets (> 1) was measured not to help (shirt_mean).
-SYM_RELAX = 1.0  # face area over mean face area below which a face is ignored
 # Between pinned corners a straight side bent by more than this share of its length
 # where the drag starts is not straightened (see _hold_pinned_lines).
 PIN_LINE_LIMIT = STRAIGHT_LIMIT
@@ -299,11 +298,15 @@ class Toggles:
     curve: bool = True
     inner: bool = True
     seam: bool = True
-    # Cross-panel mirror pairs (left and right pieces congruent).  Off by default:
-    # on 8 corpus garments it pulled pieces away from their true patterns (panels
-    # within 1.1x of libigl ARAP's deviation: 89 % without, 67 % with), because
-    # the template pairs' corners do not sit on mirrored mesh vertices.
-    mirror: bool = False
+    # Cross-panel mirror pairs (left and right pieces congruent, eq. 14), held by
+    # linear rows through the reflection fitted after stage 1 (see _symmetry_rows).
+    # As refitted targets, they froze the key nodes where stage 1 left them (a
+    # flared cuff kept its stage-1 width: 1.0 -> 2.6 mm off its true pattern), so they
+    # were off by default; linear, on the corpus (SYM_LIMIT 0.01, built-in
+    # templates): 312/416 pairs held, mean truth rms 7.16 -> 7.15 mm, panels within
+    # 1.1x libigl ARAP's deviation 219 -> 214/235 (a pair becomes the average of
+    # its two sides, one nearer its truth than the other).
+    mirror: bool = True
     # Hold also the straight segments that the drape bends by more than STRAIGHT_LIMIT
     # (up to BENT_MAX; otherwise left free and reported), guarded as the lines bent less
     # (BENT_STRETCH_LIMIT).  Right when the template is the garment's own: on the corpus
@@ -1444,17 +1447,13 @@ def _consistent_pairs(system: System, entries: list, with_cp: bool, kind: str, X
 
 
 def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_panels=frozenset()):
-    """Selection rows for every symmetry key node, with weights; the groups for targets; and the
-    linear rows of inner symmetry (see :func:`_inner_symmetry_rows`), with weights.
+    """The linear rows of inner and mirror symmetry (see :func:`_symmetry_rows`), with weights.
 
     A panel with pinned vertices (``pinned_panels``) is not held to its own mirror
     symmetry: a corner dragged away from its mirror image breaks it on purpose, and
     the refitted axis fighting the pins made the skirt sample's waistbands diverge
     (with seam lengths held).
     """
-    groups = []  # (kind, A ids, B ids, ease)
-    idx, w = [], []
-    diff_rows: list[np.ndarray] = []
     with_cp = toggles.curve
     X = system.cache.get("fit_layout")
     dropped: list[str] = []
@@ -1475,8 +1474,8 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
     if toggles.mirror and weights.sym > 0:
         for e in system.cross_pairs:
             by_group.setdefault(("mirror", e["panels"]), []).append(e)
-    linear: list[tuple] = []  # (A ids, B ids, axis normal, row weight) of inner groups
-    for (kind, (ia, ib)), entries in by_group.items():
+    linear: list[tuple] = []  # (A ids, B ids, Q, axis normal, row weight): see _symmetry_rows
+    for (kind, (ia, ib)), entries in by_group.items() if X is not None else ():
         entries, nodes, why = _consistent_pairs(system, entries, with_cp, kind, X)
         dropped += why
         if not entries:
@@ -1484,61 +1483,50 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
         A = np.concatenate([n[0] for n in nodes])
         B = np.concatenate([n[1] for n in nodes])
         ref2 = min(system.panels[ia].ref, system.panels[ib].ref) ** 2
-        if kind == "inner" and X is not None:
+        # The reflection is fitted on the stage-1 layout (see SYM_LINEAR_STIFFNESS).
+        if kind == "inner":
             _, normal = _reflect_fit(X[A], X[B])
-            linear.append((A, B, normal, weights.sym * SYM_LINEAR_STIFFNESS / (ref2 * len(A))))
-            continue
-        nw = weights.sym * SYM_STIFFNESS / (ref2 * len(A))
-        groups.append((kind, A, B, 1.0))
-        idx += [*A, *B]
-        w += [nw] * (2 * len(A))
+            Q = np.eye(2) - 2.0 * np.outer(normal, normal)
+        else:
+            normal, Q = None, _procrustes(X[A], X[B], reflect=True)[0]
+        linear.append((A, B, Q, normal, weights.sym * SYM_LINEAR_STIFFNESS / (ref2 * len(A))))
     system.cache["sym_problems"] = dropped
-    rows = [np.arange(len(idx))]
-    cols = [np.asarray(idx, dtype=np.int64)]
-    vals = [np.ones(len(idx))]
-    r = len(idx)
-    for chain in diff_rows:
-        k = len(chain) - 1
-        rr = r + np.arange(k)
-        rows += [rr, rr]
-        cols += [np.asarray(chain[1:], dtype=np.int64), np.asarray(chain[:-1], dtype=np.int64)]
-        vals += [np.ones(k), -np.ones(k)]
-        r += k
-    S = sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, system.n_unknowns)
-    )
-    Csym, wsym = _inner_symmetry_rows(system, linear)
-    return S, np.asarray(w, dtype=np.float64), groups, Csym, wsym
+    return _symmetry_rows(system, linear)
 
 
-def _inner_symmetry_rows(system: System, groups: list) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(r, 2 n_unknowns) rows, target 0, that reflect each group's key nodes A onto B, and their weights.
+def _symmetry_rows(system: System, groups: list) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(r, 2 n_unknowns) rows, target 0, that map each group's key nodes B onto A, and their weights.
 
-    With the axis direction (unit normal ``n``, tangent ``t``) fixed, ``A_k`` is the
-    mirror image of ``B_k`` through some axis ``n . x = d`` exactly when
-    ``t . (A_k - B_k) = 0`` for every pair and ``n . (A_k + B_k)`` (= 2 d) is the
-    same for every pair: linear rows, whatever the offset ``d``.
+    ``groups`` holds ``(A ids, B ids, Q, axis normal, row weight)`` with ``Q`` the
+    (2, 2) reflection fixed after stage 1: through the panel's own axis (unit
+    ``normal``) for inner symmetry, between the two pieces (a reflection and a turn;
+    normal None) for a mirror pair.  ``A_k = Q B_k + c`` for one offset ``c``
+    exactly when ``A_k - A_0 = Q (B_k - B_0)`` for every ``k``: linear rows,
+    whatever ``c`` (mirror pieces lie anywhere).  Through an axis, ``c`` lies
+    along the normal (the axis may move, not glide): one more row, ``t . (A_0 -
+    B_0) = 0`` along the axis.  Refitted targets instead froze the key nodes where
+    they were (see SYM_LINEAR_STIFFNESS).
     """
     n = system.n_unknowns
     rows, cols, vals, w = [], [], [], []
     r = 0
-    for A, B, normal, weight in groups:
-        tangent = np.array([-normal[1], normal[0]])
-        for k in range(len(A)):
-            for d in (0, 1):
-                rows += [r, r]
-                cols += [d * n + int(A[k]), d * n + int(B[k])]
-                vals += [tangent[d], -tangent[d]]
+    for A, B, Q, normal, weight in groups:
+        pairs = list(dict.fromkeys(zip(np.asarray(A).tolist(), np.asarray(B).tolist(), strict=True)))
+        a0, b0 = pairs[0]
+        if normal is not None:
+            tangent = (-normal[1], normal[0])
+            rows += [r] * 4
+            cols += [a0, b0, n + a0, n + b0]
+            vals += [tangent[0], -tangent[0], tangent[1], -tangent[1]]
             w.append(weight)
             r += 1
-            if k == 0:
-                continue
+        for a, b in pairs[1:]:
             for d in (0, 1):
-                rows += [r] * 4
-                cols += [d * n + int(A[k]), d * n + int(B[k]), d * n + int(A[0]), d * n + int(B[0])]
-                vals += [normal[d], normal[d], -normal[d], -normal[d]]
-            w.append(weight)
-            r += 1
+                rows += [r] * 6
+                cols += [d * n + a, d * n + a0, b, b0, n + b, n + b0]
+                vals += [1.0, -1.0, -Q[d, 0], Q[d, 0], -Q[d, 1], Q[d, 1]]
+                w.append(weight)
+                r += 1
     return sp.csr_matrix((vals, (rows, cols)), shape=(r, 2 * n)), np.asarray(w, dtype=np.float64)
 
 
@@ -1750,9 +1738,8 @@ class _Factor:
         )
         prox[self.pins] += self.pin_w
         prox[self.user_pins] += self.user_pin_w
-        self.C = self.S = None
+        self.C = None
         self.smooth = []
-        self.groups = []
         self.Csym, self.wsym = None, None
         if stage == 2 and fits is not None:
             C, wc, smooth, Cn, wn = _constraint_rows(system, weights, toggles, fits)
@@ -1763,11 +1750,8 @@ class _Factor:
                 bj = np.concatenate([np.tile(ids, len(ids)) for ids, _ in smooth])
                 bv = np.concatenate([block.reshape(-1) for _, block in smooth])
                 K = K + sp.csr_matrix((bv, (bi, bj)), shape=K.shape)
-            S, ws, groups, Csym, wsym = _sym_selection(system, weights, toggles, self.pinned_panels)
-            if S.shape[0]:
-                K = K + S.T @ sp.diags(ws) @ S
+            Csym, wsym = _sym_selection(system, weights, toggles, self.pinned_panels)
             self.C, self.wc, self.smooth = C, wc, smooth
-            self.S, self.ws, self.groups = S, ws, groups
             if Csym.shape[0]:
                 self.Csym, self.wsym = Csym, wsym
         self.prox = prox
@@ -1942,37 +1926,6 @@ def _procrustes(A: np.ndarray, B: np.ndarray, reflect: bool):
     Dm = np.diag([1.0, sign * np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
     Q = Vt.T @ Dm @ U.T
     return Q, ca, cb
-
-
-def _sym_targets(groups: list, Z: np.ndarray) -> np.ndarray:
-    """(2 * total nodes, 2) targets in the row order of the selection matrix."""
-    out = []
-    chains = []
-    for kind, A_ids, B_ids, ease in groups:
-        if kind == "chain":
-            ea, eb = np.diff(Z[A_ids], axis=0), np.diff(Z[B_ids], axis=0)
-            la, lb = np.linalg.norm(ea, axis=1).sum(), np.linalg.norm(eb, axis=1).sum()
-            # Lengths closest to the current ones with la* = ease * lb*.
-            lb_t = (ease * la + lb) / (ease**2 + 1.0)
-            la_t = ease * lb_t
-            chains += [ea * (la_t / max(la, 1e-300)), eb * (lb_t / max(lb, 1e-300))]
-            continue
-        A, B = Z[A_ids], Z[B_ids]
-        if kind == "inner":
-            c, n = _reflect_fit(A, B)
-            RB = B - 2 * ((B - c) @ n)[:, None] * n
-            TA = A + SYM_RELAX * (0.5 * (A + RB) - A)
-            RA = A - 2 * ((A - c) @ n)[:, None] * n
-            TB = B + SYM_RELAX * (0.5 * (B + RA) - B)
-        else:
-            Q, ca, cb = _procrustes(A, B, reflect=kind == "mirror")
-            s = np.sqrt(ease) if kind == "seam" else 1.0
-            shape = 0.5 * ((A - ca) / s + s * (B - cb) @ Q.T)
-            TA = A + SYM_RELAX * (ca + s * shape - A)
-            TB = B + SYM_RELAX * (cb + (shape / s) @ Q - B)
-        out += [TA, TB]
-    out += chains
-    return np.concatenate(out) if out else np.zeros((0, 2))
 
 
 # ------------------------------------------------------------------- solve
@@ -2338,9 +2291,6 @@ def _energies(system, Z, J, R, T_s, weights, toggles, fac: _Factor | None) -> di
         for ids, block in fac.smooth:
             P = Z[ids]
             e["boundary"] += float(np.trace(P.T @ block @ P)) / max(weights.boundary, 1e-300) / n_p
-        if fac.S is not None and fac.S.shape[0]:
-            T = _sym_targets(fac.groups, Z)
-            e["sym"] = float(np.sum(fac.ws * np.sum((fac.S @ Z - T) ** 2, axis=1))) / max(weights.sym, 1e-300) / n_p
         if fac.Csym is not None:
             res = fac.Csym @ Z.T.reshape(-1)
             e["sym"] += float(np.sum(fac.wsym * res**2)) / max(weights.sym, 1e-300) / n_p
@@ -2384,8 +2334,6 @@ def _iterate(system: System, Z: np.ndarray, fac: _Factor, weights: Weights, stag
     Tflat = T.transpose(0, 2, 1).reshape(-1, 2)  # rows (f, d), columns c, as G
     rhs = (_ws(weights) + weights.rigid) * (system.G.T @ (np.repeat(system.face_weight, 2)[:, None] * Tflat))
     rhs += fac.prox[:, None] * Z
-    if fac.S is not None and fac.S.shape[0]:
-        rhs += fac.S.T @ (fac.ws[:, None] * _sym_targets(fac.groups, Z))
     return J, R, T_s, rhs
 
 

@@ -298,7 +298,7 @@ def test_toggles_default_and_mirror_pairs_found_on_the_shirt_sample():
     from garment_studio.mesh.io import read_mesh
 
     t = Toggles()
-    assert t.as_dict() == {"straight": True, "curve": True, "inner": True, "seam": True, "mirror": False, "bent": False}
+    assert t.as_dict() == {"straight": True, "curve": True, "inner": True, "seam": True, "mirror": True, "bent": False}
     shirt = SAMPLES / "shirt_mean"
     g = read_mesh(shirt / "shirt_mean_sim.obj", labels=shirt / "shirt_mean_face_panels.txt", units="cm")
     match = segments_from_labels(g)

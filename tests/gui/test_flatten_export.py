@@ -24,7 +24,9 @@ def _resolve(window, qtbot, change):
     return before, after
 
 
-@pytest.mark.parametrize("toggle", ["boundary_straight", "boundary_curves", "inner_symmetry", "seam_symmetry"])
+@pytest.mark.parametrize(
+    "toggle", ["boundary_straight", "boundary_curves", "inner_symmetry", "seam_symmetry", "mirror_pieces"]
+)
 def test_each_constraint_toggle_reoptimises(flat_window, qtbot, toggle, screenshots):
     w = flat_window
     box = w.flat_panel.toggles[toggle]
@@ -86,7 +88,8 @@ def test_projects_saved_before_the_stretch_prior_reopen_without_it():
     from garment_studio.app.core_bridge import FlattenSettings
 
     old = FlattenSettings.from_json({"toggles": {"boundary_straight": True, "true_seams": True}})
-    assert old.toggle["stretch_prior"] is False
+    assert old.toggle["stretch_prior"] is False and old.toggle["mirror_pieces"] is False
+    assert FlattenSettings().toggle["mirror_pieces"] is True
     assert FlattenSettings.from_json({}).toggle["stretch_prior"] is True
     assert FlattenSettings.from_json(FlattenSettings().to_json()).toggle["stretch_prior"] is True
 
