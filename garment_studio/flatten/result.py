@@ -22,8 +22,11 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
     Control points of curves come from the solve's spline unknowns when the
     curve constraint was on, else from a least-squares fit of the result.
     """
-    # The lines and splines the last solve held (a solve with pinned corners holds more).
-    fits = system.cache.get("solved_fits", system.cache.get("fits", {}))
+    # What the solve of ``step`` held and reported (a step kept and shown again carries
+    # it; system.cache holds the last solve's), e.g. the lines and splines (a solve with
+    # pinned corners holds more).
+    known = {**system.cache, **(step.decisions or {})}
+    fits = known.get("solved_fits", known.get("fits", {}))
     use_unknowns = toggles is None or toggles.curve
     control = np.concatenate([step.uv, step.control]) if len(step.control) else step.uv
     pieces = []
@@ -103,7 +106,7 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
             if key in seen:
                 continue
             seen.add(key)
-            free_seams = system.cache.get("free_seams", set())
+            free_seams = known.get("free_seams", set())
             is_free = (p.name, s.name) in free_seams or tuple(s.partner) in free_seams
             if toggles is not None and not toggles.seam:
                 is_free = True
@@ -129,14 +132,14 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
         extra={
             # Per piece, how much narrower than the drape around the body its rest shape was (flatten.prior).
             "stretch_prior": dict(system.cache.get("stretch_prior", {})),
-            "unenforced_symmetry": sorted([list(a), list(b)] for a, b in system.cache.get("unenforced_symmetry", set()))
+            "unenforced_symmetry": sorted([list(a), list(b)] for a, b in known.get("unenforced_symmetry", set()))
             if toggles is None or toggles.inner or toggles.mirror
             else [],
         },
         problems=tuple(system.problems)
-        + tuple(system.cache.get("fit_problems", ()))
-        + tuple(system.cache.get("sym_problems", ()))
-        + tuple(system.cache.get("seam_problems", ()))
-        + tuple(system.cache.get("flip_problems", ()))
-        + tuple(system.cache.get("outline_problems", ())),
+        + tuple(known.get("fit_problems", ()))
+        + tuple(known.get("sym_problems", ()))
+        + tuple(known.get("seam_problems", ()))
+        + tuple(known.get("flip_problems", ()))
+        + tuple(known.get("outline_problems", ())),
     )

@@ -419,6 +419,23 @@ class SolveStep:
     energies: dict
     elapsed: float
     final: bool = False
+    # On the final step: what the solve held and reported (the system.cache entries of
+    # DECISIONS), so a step kept and shown again is reported as it was solved.
+    decisions: dict | None = None
+
+
+# The system.cache entries a solve leaves for to_pattern: lines held, seams left free,
+# symmetry pairs not enforced, problems.
+DECISIONS = (
+    "solved_fits",
+    "free_seams",
+    "unenforced_symmetry",
+    "fit_problems",
+    "sym_problems",
+    "seam_problems",
+    "flip_problems",
+    "outline_problems",
+)
 
 
 # ------------------------------------------------------------------ prepare
@@ -1450,30 +1467,31 @@ def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_pa
     """The linear rows of inner and mirror symmetry (see :func:`_symmetry_rows`), with weights.
 
     A panel with pinned vertices (``pinned_panels``) is not held to its own mirror
-    symmetry: a corner dragged away from its mirror image breaks it on purpose, and
-    the refitted axis fighting the pins made the skirt sample's waistbands diverge
-    (with seam lengths held).
+    symmetry, nor to its mirror piece: a corner dragged away from its mirror image
+    breaks it on purpose, and the refitted axis fighting the pins made the skirt
+    sample's waistbands diverge (with seam lengths held); the reflection between two
+    pieces is fitted before the drag (a piece turned by its pins bent its partner).
     """
     with_cp = toggles.curve
     X = system.cache.get("fit_layout")
     dropped: list[str] = []
     system.cache["unenforced_symmetry"] = set()
     by_group: dict[tuple, list] = {}
-    if toggles.inner and weights.sym > 0:
-        for e in system.inner_pairs:
-            if e["panels"][0] in pinned_panels:
+    for kind, on, pairs in (
+        ("inner", toggles.inner, system.inner_pairs),
+        ("mirror", toggles.mirror, system.cross_pairs),
+    ):
+        for e in pairs if on and weights.sym > 0 else ():
+            if set(e["panels"]) & set(pinned_panels):
                 (pa, sa), (pb, sb) = e["a"], e["b"]
                 names = ((system.panels[pa].name, sa.name), (system.panels[pb].name, sb.name))
                 system.cache["unenforced_symmetry"].add(names)
                 dropped.append(
-                    f"symmetry {names[0][0]}.{names[0][1]} / {names[1][0]}.{names[1][1]}: the panel has pinned "
-                    "corners; not enforced"
+                    f"symmetry {names[0][0]}.{names[0][1]} / {names[1][0]}.{names[1][1]}: the "
+                    f"{'panel has' if kind == 'inner' else 'pieces have'} pinned corners; not enforced"
                 )
                 continue
-            by_group.setdefault(("inner", e["panels"]), []).append(e)
-    if toggles.mirror and weights.sym > 0:
-        for e in system.cross_pairs:
-            by_group.setdefault(("mirror", e["panels"]), []).append(e)
+            by_group.setdefault((kind, e["panels"]), []).append(e)
     linear: list[tuple] = []  # (A ids, B ids, Q, axis normal, row weight): see _symmetry_rows
     for (kind, (ia, ib)), entries in by_group.items() if X is not None else ():
         entries, nodes, why = _consistent_pairs(system, entries, with_cp, kind, X)
@@ -1498,36 +1516,43 @@ def _symmetry_rows(system: System, groups: list) -> tuple[sp.csr_matrix, np.ndar
     """(r, 2 n_unknowns) rows, target 0, that map each group's key nodes B onto A, and their weights.
 
     ``groups`` holds ``(A ids, B ids, Q, axis normal, row weight)`` with ``Q`` the
-    (2, 2) reflection fixed after stage 1: through the panel's own axis (unit
-    ``normal``) for inner symmetry, between the two pieces (a reflection and a turn;
-    normal None) for a mirror pair.  ``A_k = Q B_k + c`` for one offset ``c``
-    exactly when ``A_k - A_0 = Q (B_k - B_0)`` for every ``k``: linear rows,
-    whatever ``c`` (mirror pieces lie anywhere).  Through an axis, ``c`` lies
-    along the normal (the axis may move, not glide): one more row, ``t . (A_0 -
-    B_0) = 0`` along the axis.  Refitted targets instead froze the key nodes where
-    they were (see SYM_LINEAR_STIFFNESS).
+    (2, 2) reflection fixed after stage 1.  Inner symmetry (unit ``normal``, tangent
+    ``t``): ``A_k`` is the mirror image of ``B_k`` through some axis ``n . x = d``
+    exactly when ``t . (A_k - B_k) = 0`` for every pair and ``n . (A_k + B_k)`` (= 2 d)
+    is the same for every pair, whatever ``d``.  A mirror pair (normal None; ``Q`` a
+    reflection and a turn between the two pieces): ``A_k = Q B_k + c`` for one ``c``
+    exactly when ``A_k - A_0 = Q (B_k - B_0)`` for every ``k``, wherever the pieces
+    lie.  Linear rows: refitted targets froze the key nodes where they were (see
+    SYM_LINEAR_STIFFNESS).
     """
     n = system.n_unknowns
     rows, cols, vals, w = [], [], [], []
-    r = 0
+
+    def row(ids, coefficients, weight):
+        rows.extend([len(w)] * len(ids))
+        cols.extend(ids)
+        vals.extend(coefficients)
+        w.append(weight)
+
     for A, B, Q, normal, weight in groups:
         pairs = list(dict.fromkeys(zip(np.asarray(A).tolist(), np.asarray(B).tolist(), strict=True)))
         a0, b0 = pairs[0]
         if normal is not None:
-            tangent = (-normal[1], normal[0])
-            rows += [r] * 4
-            cols += [a0, b0, n + a0, n + b0]
-            vals += [tangent[0], -tangent[0], tangent[1], -tangent[1]]
-            w.append(weight)
-            r += 1
-        for a, b in pairs[1:]:
-            for d in (0, 1):
-                rows += [r] * 6
-                cols += [d * n + a, d * n + a0, b, b0, n + b, n + b0]
-                vals += [1.0, -1.0, -Q[d, 0], Q[d, 0], -Q[d, 1], Q[d, 1]]
-                w.append(weight)
-                r += 1
-    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 2 * n)), np.asarray(w, dtype=np.float64)
+            t0, t1 = -normal[1], normal[0]
+            n0, n1 = normal
+            for k, (a, b) in enumerate(pairs):
+                row([a, b, n + a, n + b], [t0, -t0, t1, -t1], weight)
+                if k:
+                    row([a, b, a0, b0, n + a, n + b, n + a0, n + b0], [n0, n0, -n0, -n0, n1, n1, -n1, -n1], weight)
+        else:
+            for a, b in pairs[1:]:
+                for d in (0, 1):
+                    row(
+                        [d * n + a, d * n + a0, b, b0, n + b, n + b0],
+                        [1.0, -1.0, -Q[d, 0], Q[d, 0], -Q[d, 1], Q[d, 1]],
+                        weight,
+                    )
+    return sp.csr_matrix((vals, (rows, cols)), shape=(len(w), 2 * n)), np.asarray(w, dtype=np.float64)
 
 
 def _pins(system: System, pinned=()):
@@ -1741,6 +1766,7 @@ class _Factor:
         self.C = None
         self.smooth = []
         self.Csym, self.wsym = None, None
+        self.sym_cache = None  # which symmetry pairs Csym holds
         if stage == 2 and fits is not None:
             C, wc, smooth, Cn, wn = _constraint_rows(system, weights, toggles, fits)
             if C.shape[0]:
@@ -1751,6 +1777,8 @@ class _Factor:
                 bv = np.concatenate([block.reshape(-1) for _, block in smooth])
                 K = K + sp.csr_matrix((bv, (bi, bj)), shape=K.shape)
             Csym, wsym = _sym_selection(system, weights, toggles, self.pinned_panels)
+            # Which pairs these rows hold: put back when this factor is reused (see _factor).
+            self.sym_cache = {k: system.cache.get(k) for k in ("unenforced_symmetry", "sym_problems")}
             self.C, self.wc, self.smooth = C, wc, smooth
             if Csym.shape[0]:
                 self.Csym, self.wsym = Csym, wsym
@@ -1764,7 +1792,7 @@ class _Factor:
             self.Cn, self.wn = Cn, wn
             K = sp.block_diag([K, K]) + Cn.T @ sp.diags(wn) @ Cn
             if self.Csym is not None:
-                # Inner symmetry rows reflect through an axis: they couple u and v too.
+                # Symmetry rows reflect (through an axis, or between pieces): they couple u and v too.
                 K = K + self.Csym.T @ sp.diags(self.wsym) @ self.Csym
         K = K.tocsc()
         # Symmetric positive definite: a symmetric ordering and no pivoting halve the fill.
@@ -2320,8 +2348,9 @@ def _factor(system: System, weights: Weights, toggles: Toggles, fits, stage: int
         if len(cache) > 8:
             cache.clear()
         cache[key] = _Factor(system, weights, toggles, fits, stage, pinned)
-    elif cache[key].seam_cache:
-        system.cache.update({k: v for k, v in cache[key].seam_cache.items() if v is not None})
+    else:
+        for kept in (cache[key].seam_cache, cache[key].sym_cache):
+            system.cache.update({k: v for k, v in (kept or {}).items() if v is not None})
     return cache[key]
 
 
@@ -2530,7 +2559,10 @@ def solve(
     Z = upright
     e["failed_panels"] = [system.panels[i].name for i in sorted(failed)]
     system.cache.pop("factors_last", None)
-    yield SolveStep(2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0, final=True)
+    decisions = {k: system.cache[k] for k in DECISIONS if k in system.cache}
+    yield SolveStep(
+        2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0, True, decisions
+    )
 
 
 def run(system: System, weights=None, toggles=None, start=None, **kwargs) -> SolveStep:

@@ -145,6 +145,8 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     order = np.argsort(dist, axis=0)
     first, second = order[0], order[1]
     between = np.where((second - first) % k_seams == 1, second, np.where((first - second) % k_seams == 1, first, -1))
+    # A face no path reaches from two seams (a piece of the skirt cut off from them) goes by its angle.
+    between[~np.isfinite(dist[second, np.arange(len(rows))])] = -1
     by_angle = np.searchsorted(seams, _angles(centroids[rows], centre)) % k_seams
     gore_of_face = np.where(between >= 0, between, by_angle)
     # Numbering: gore 0 is the one whose middle is nearest the -right side (-90 degrees).

@@ -293,7 +293,8 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
 
     Taken where the labels call the skirt gored; otherwise only on
     :func:`seam_evidence` against ``labels`` on the skirt (the seams found may be
-    godets').  With a ``template``, only if its panels have the gores found.
+    godets').  With a ``template``, only if the gores found are its gores, its
+    required ones all there.
     ``cut(prob, allowed)`` runs the graph cut.
     """
     from garment_studio.segment.features import normalised_vertices
@@ -302,8 +303,13 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
 
     centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
     recount = gore_data_term(prob, labels, classes, centroids, cut_graph)
-    if recount is None or (template is not None and not np.isin(recount.columns, allowed).all()):
+    if recount is None:
         return None
+    if template is not None:
+        gores = {p.label: p.optional for p in template.panels if GORE_CLASS.match(p.label)}
+        found = {classes[i] for i in recount.columns}
+        if not found <= set(gores) or not {g for g, optional in gores.items() if not optional} <= found:
+            return None  # the template has other gores than the seams show
     gore_labels = cut(recount.prob, np.union1d(allowed, recount.columns))
     if not recount.called_gored and not seam_evidence(
         seam_line_fit(gore_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)

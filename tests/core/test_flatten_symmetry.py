@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from garment_studio.flatten import metrics
 from garment_studio.flatten.result import to_pattern
@@ -63,7 +64,8 @@ def test_mirror_rows_vanish_exactly_on_congruent_pieces_wherever_they_lie():
     normal = np.array([1.0, 0.0])
     A, B = np.array([[2.0, 0.0], [3.0, 5.0]]), np.array([[-2.0, 0.0], [-3.0, 5.0]])
     assert np.allclose(_residual(np.vstack([A, B]), [0, 1], [2, 3], normal), 0.0, atol=1e-12)
-    assert np.max(np.abs(_residual(np.vstack([A, B + [0.0, 1.0]]), [0, 1], [2, 3], normal))) > 0.5
+    # every pair's glide counts (the old rows' weighting, one tangent row per pair)
+    assert np.sum(_residual(np.vstack([A, B + [0.0, 1.0]]), [0, 1], [2, 3], normal) ** 2) == pytest.approx(2.0)
     # and so does a corner off its mirror place.
     Zb = np.vstack([left, left @ np.linalg.inv(Q).T])
     Zb[6] += [0.5, 0.0]
@@ -104,3 +106,48 @@ def test_inner_symmetry_held_on_the_skirt_sample_without_refitted_targets():
     free = run(system, toggles=Toggles(inner=False))
     m_free = metrics.pattern_metrics(to_pattern(system, free, Weights(), Toggles(inner=False)), g)
     assert m["total"]["D"] < 1.05 * m_free["total"]["D"]
+
+
+def _shirt_system():
+    from garment_studio.mesh.io import read_mesh
+
+    d = SAMPLES / "shirt_mean"
+    g = read_mesh(d / "shirt_mean_sim.obj", labels=d / "shirt_mean_face_panels.txt", units="cm")
+    return prepare(g, segments_from_labels(g))
+
+
+def _report(system, step, toggles):
+    pattern = to_pattern(system, step, Weights(), toggles)
+    return pattern.extra["unenforced_symmetry"], [p for p in pattern.problems if p.startswith("symmetry")]
+
+
+def test_a_kept_solve_is_reported_as_it_was_solved():
+    """Which symmetry pairs a solve held travels with its result: after the mirror pairs
+    are switched off and on again (the second time from the factorisation cache), and
+    for a result kept from before (the app shows it again without solving)."""
+    system = _shirt_system()
+    on, off = Toggles(), Toggles(mirror=False)
+    first = run(system, toggles=on)
+    expected = _report(system, first, on)
+    assert expected[0] and expected[1]  # some pairs are too far apart to hold
+    second = run(system, toggles=off, start=first)
+    assert _report(system, second, off) != expected
+    assert _report(system, first, on) == expected  # the kept result
+    third = run(system, toggles=on, start=second)
+    assert _report(system, third, on) == expected  # the cached factorisation's pairs
+
+
+def test_mirror_pairs_of_a_pinned_piece_are_not_enforced():
+    """A piece whose corners the user drags is not held to its mirror piece: the
+    reflection between them was fitted before the drag."""
+    system = _shirt_system()
+    base = run(system)
+    piece = next(p for p in system.panels if any(e["panels"][0] == system.panels.index(p) for e in system.cross_pairs))
+    corner = piece.offset + int(piece.segments[0].verts[0])
+    pinned = run(system, start=base, pins={corner: tuple(base.uv[corner] + [5.0, 0.0])})
+    unenforced, problems = _report(system, pinned, Toggles())
+    partners = {
+        system.panels[e["panels"][1]].name for e in system.cross_pairs if system.panels[e["panels"][0]] is piece
+    }
+    assert any(a[0] == piece.name and b[0] in partners for a, b in unenforced)
+    assert any("pieces have pinned corners; not enforced" in p for p in problems)

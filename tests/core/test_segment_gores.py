@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -112,12 +113,19 @@ def test_a_gored_skirt_called_one_panel_is_recounted_on_seam_evidence(gored):
     assert note.startswith(
         f"the skirt's {gores} gores were counted and numbered on the mesh's seam lines (the network found 0;"
     )
-    # A template (its panels the allowed classes) without those gores keeps the labels.
-    template_classes = np.unique(one_panel)
-    kept = recount_gores(
-        _one_hot(one_panel), one_panel, CLASSES, garment, graph, template_classes, "a template", _cut(graph)
-    )
-    assert kept is None
+
+    # With a template the gores found must be its own, its required ones all there.
+    def template(required, optional=0):
+        names = [(f"skirt_panel_{k}", k >= required) for k in range(required + optional)]
+        return SimpleNamespace(panels=[SimpleNamespace(label=n, optional=o) for n, o in names])
+
+    def recount(t):
+        return recount_gores(_one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, t, _cut(graph))
+
+    assert recount(template(gores)) is not None
+    assert recount(template(gores - 2, optional=4)) is not None
+    assert recount(template(gores + 1)) is None  # a gore the seams do not show
+    assert recount(template(gores - 1)) is None  # more gores than the template has
 
 
 def test_godet_seams_are_not_taken_for_gores():
@@ -135,3 +143,24 @@ def test_godet_seams_are_not_taken_for_gores():
     centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, graph) is not None  # seams are found
     assert recount_gores(_one_hot(truth), truth, CLASSES, garment, graph, np.unique(truth), None, _cut(graph)) is None
+
+
+def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
+    """Faces labelled skirt but cut off from the skirt (a wrong label on the bodice) get the
+    gore at their angle around the body."""
+    garment, truth, gores = gored
+    graph = face_pairs(garment)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    island = truth == CLASSES.index("torso_back_left")
+    assert island.any()
+    labels = np.where(island, CLASSES.index("skirt_panel_0"), truth)
+    recount = gore_data_term(_one_hot(labels), labels, CLASSES, centroids, graph)
+    assert recount.found == gores
+    got = recount.prob.argmax(axis=1)
+    # The true gore of the skirt faces at the same angle around the body (within 2 degrees;
+    # the seams wander by more, so not every face agrees).
+    skirt = np.isin(truth, recount.columns)
+    d = centroids - centroids[recount.region].mean(axis=0)
+    angle = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
+    same = [np.bincount(truth[skirt][np.abs((angle[skirt] - a + 180) % 360 - 180) < 2]).argmax() for a in angle[island]]
+    assert np.mean(got[island] == np.array(same)) > 0.7  # 0.82; every face one gore without the rule
