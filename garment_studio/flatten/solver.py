@@ -1463,7 +1463,7 @@ def _consistent_pairs(system: System, entries: list, with_cp: bool, kind: str, X
     return entries, nodes, dropped
 
 
-def _sym_selection(system: System, weights: Weights, toggles: Toggles, pinned_panels=frozenset()):
+def _held_symmetry_rows(system: System, weights: Weights, toggles: Toggles, pinned_panels=frozenset()):
     """The linear rows of inner and mirror symmetry (see :func:`_symmetry_rows`), with weights.
 
     A panel with pinned vertices (``pinned_panels``) is not held to its own mirror
@@ -1776,7 +1776,7 @@ class _Factor:
                 bj = np.concatenate([np.tile(ids, len(ids)) for ids, _ in smooth])
                 bv = np.concatenate([block.reshape(-1) for _, block in smooth])
                 K = K + sp.csr_matrix((bv, (bi, bj)), shape=K.shape)
-            Csym, wsym = _sym_selection(system, weights, toggles, self.pinned_panels)
+            Csym, wsym = _held_symmetry_rows(system, weights, toggles, self.pinned_panels)
             # Which pairs these rows hold: put back when this factor is reused (see _factor).
             self.sym_cache = {k: system.cache.get(k) for k in ("unenforced_symmetry", "sym_problems")}
             self.C, self.wc, self.smooth = C, wc, smooth

@@ -9,13 +9,13 @@ and 10 gores), and a model trained without one of them labels the held-out
 garment's gores with the count and the numbering of the others (10-19 % of its
 faces right, leave-one-design-out).  A simulated garment is meshed panel by
 panel, so its gore seams show as long vertical seam lines
-(mesh.topology.seam_line_edges); where the network calls the skirt gored, this
-module counts those seams and hands the graph cut a data term in which every
-face belongs to the gore between its two nearest seams (distances over the
-surface, so the deep folds of a flared skirt do not mix gores up).  Where the
-network calls the skirt gored, segment.infer takes the recount; where it does
-not (a model that never saw a gored skirt calls one a front and a back), only if
-the recount's boundaries follow the seam lines clearly better.
+(mesh.topology.seam_line_edges).  This module counts those seams and hands the
+graph cut a data term in which every face belongs to the gore between its two
+nearest seams (distances over the surface, so the deep folds of a flared skirt
+do not mix gores up).  Where the network calls the skirt gored, segment.infer
+takes the recount; where it does not (a model that never saw a gored skirt calls
+one a front and a back), only if the recount's boundaries follow the seam lines
+clearly better.
 """
 
 from __future__ import annotations

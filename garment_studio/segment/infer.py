@@ -294,8 +294,7 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
     Taken where the labels call the skirt gored; otherwise only on
     :func:`seam_evidence` against ``labels`` on the skirt (the seams found may be
     godets').  With a ``template``, only if the gores found are its gores, its
-    required ones all there.
-    ``cut(prob, allowed)`` runs the graph cut.
+    required ones all there.  ``cut(prob, allowed)`` runs the graph cut.
     """
     from garment_studio.segment.features import normalised_vertices
     from garment_studio.segment.gores import GORE_CLASS, gore_data_term
