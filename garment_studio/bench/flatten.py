@@ -301,6 +301,8 @@ def corner_accuracy(cg) -> dict:
     seg = {"held": [], "free": []}
     for (pname, sname), fit in system.cache["fits"].items():
         names = [s.name for s in match.panels[pname].segments]
+        if sname not in names:
+            continue  # a dart's leg (flatten.darts), no segment of the match
         nxt = names[(names.index(sname) + 1) % len(names)]
         if (pname, sname) in err and (pname, nxt) in err:
             seg["free" if "skip" in fit else "held"].append(max(err[(pname, sname)], err[(pname, nxt)]))
