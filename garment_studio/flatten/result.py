@@ -25,8 +25,8 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
     # What the solve of ``step`` held and reported (a step kept and shown again carries
     # it; system.cache holds the last solve's), e.g. the lines and splines (a solve with
     # pinned corners holds more).
-    known = {**system.cache, **(step.decisions or {})}
-    fits = known.get("solved_fits", known.get("fits", {}))
+    known = step.decisions if step.decisions is not None else system.cache
+    fits = known.get("solved_fits") or system.cache.get("fits", {})
     use_unknowns = toggles is None or toggles.curve
     control = np.concatenate([step.uv, step.control]) if len(step.control) else step.uv
     pieces = []

@@ -2417,6 +2417,9 @@ def solve(
     weights = weights or Weights()
     toggles = toggles or Toggles()
     t0 = time.perf_counter()
+    # The seams and symmetry pairs a solve holds are written where their rows are built
+    # (or put back with a cached factorisation): a solve without them holds none.
+    system.cache.update(free_seams=set(), held_seams=[], seam_problems=[], unenforced_symmetry=set(), sym_problems=[])
     failed: set[int] = set()
     any_constraint = any(toggles.as_dict().values())
     pin_ids, pin_targets = _check_pins(system, pins)
@@ -2559,7 +2562,7 @@ def solve(
     Z = upright
     e["failed_panels"] = [system.panels[i].name for i in sorted(failed)]
     system.cache.pop("factors_last", None)
-    decisions = {k: system.cache[k] for k in DECISIONS if k in system.cache}
+    decisions = {k: v for k in DECISIONS if (v := system.cache.get(k)) is not None}
     yield SolveStep(
         2, n2 - 1, Z[: system.n_vertices], Z[system.n_vertices :], e, time.perf_counter() - t0, True, decisions
     )

@@ -137,6 +137,20 @@ def test_a_kept_solve_is_reported_as_it_was_solved():
     assert _report(system, third, on) == expected  # the cached factorisation's pairs
 
 
+def test_a_solve_without_constraints_reports_no_other_solves_seams_or_pairs():
+    """A solve that builds no seam or symmetry rows holds none, whatever the solve before it
+    held, and its result says so also after later solves."""
+    system = _shirt_system()
+    free = run(system, toggles=Toggles.none())
+    alone = to_pattern(system, free, Weights(), Toggles.none())
+    run(system)  # the default solve holds seams and pairs, and reports what it left free
+    again = run(system, toggles=Toggles.none())
+    for step in (free, again):
+        pattern = to_pattern(system, step, Weights(), Toggles.none())
+        assert pattern.problems == alone.problems
+        assert not any(p.startswith(("symmetry", "seam")) for p in pattern.problems)
+
+
 def test_mirror_pairs_of_a_pinned_piece_are_not_enforced():
     """A piece whose corners the user drags is not held to its mirror piece: the
     reflection between them was fitted before the drag."""
