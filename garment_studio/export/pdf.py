@@ -396,7 +396,11 @@ def png_preview(drawings: list[PieceDrawing], dpi: float = 10.0) -> bytes:
         if len(d.drill_holes):
             ax.plot(d.drill_holes[:, 0] + o[0], d.drill_holes[:, 1] + o[1], "o", mfc="none", color="#c02020", ms=3)
         lp = d.label_point + o
-        ax.text(lp[0], lp[1], f"{d.piece.name}\nx{d.piece.quantity}", ha="center", va="center", fontsize=7)
+        # Small type on a narrow piece, so the name stays on it (a character is about 0.6
+        # of the type size wide; 1 mm of pattern is 72 * scale / 25.4 points here).
+        width_pt = float(d.bbox[1][0] - d.bbox[0][0]) * 72.0 * scale / 25.4
+        size = float(np.clip(0.9 * width_pt / (0.6 * max(len(d.piece.name), 1)), 3.0, 7.0))
+        ax.text(lp[0], lp[1], f"{d.piece.name}\nx{d.piece.quantity}", ha="center", va="center", fontsize=size)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
