@@ -1503,10 +1503,9 @@ def _held_symmetry_rows(system: System, weights: Weights, toggles: Toggles, pinn
         ref2 = min(system.panels[ia].ref, system.panels[ib].ref) ** 2
         # The reflection is fitted on the stage-1 layout (see SYM_LINEAR_STIFFNESS).
         if kind == "inner":
-            _, normal = _reflect_fit(X[A], X[B])
-            Q = np.eye(2) - 2.0 * np.outer(normal, normal)
+            Q, normal = None, _reflect_fit(X[A], X[B])[1]
         else:
-            normal, Q = None, _procrustes(X[A], X[B], reflect=True)[0]
+            Q, normal = _procrustes(X[A], X[B], reflect=True)[0], None
         linear.append((A, B, Q, normal, weights.sym * SYM_LINEAR_STIFFNESS / (ref2 * len(A))))
     system.cache["sym_problems"] = dropped
     return _symmetry_rows(system, linear)
@@ -1515,12 +1514,13 @@ def _held_symmetry_rows(system: System, weights: Weights, toggles: Toggles, pinn
 def _symmetry_rows(system: System, groups: list) -> tuple[sp.csr_matrix, np.ndarray]:
     """(r, 2 n_unknowns) rows, target 0, that map each group's key nodes B onto A, and their weights.
 
-    ``groups`` holds ``(A ids, B ids, Q, axis normal, row weight)`` with ``Q`` the
-    (2, 2) reflection fixed after stage 1.  Inner symmetry (unit ``normal``, tangent
-    ``t``): ``A_k`` is the mirror image of ``B_k`` through some axis ``n . x = d``
-    exactly when ``t . (A_k - B_k) = 0`` for every pair and ``n . (A_k + B_k)`` (= 2 d)
-    is the same for every pair, whatever ``d``.  A mirror pair (normal None; ``Q`` a
-    reflection and a turn between the two pieces): ``A_k = Q B_k + c`` for one ``c``
+    ``groups`` holds ``(A ids, B ids, Q, axis normal, row weight)``, the reflection
+    fixed after stage 1 given by one of the two.  Inner symmetry (unit ``normal``,
+    tangent ``t``; Q None): ``A_k`` is the mirror image of ``B_k`` through some axis
+    ``n . x = d`` exactly when ``t . (A_k - B_k) = 0`` for every pair and
+    ``n . (A_k + B_k)`` (= 2 d) is the same for every pair, whatever ``d``.  A mirror
+    pair (normal None; ``Q`` the (2, 2) reflection and turn between the two pieces):
+    ``A_k = Q B_k + c`` for one ``c``
     exactly when ``A_k - A_0 = Q (B_k - B_0)`` for every ``k``, wherever the pieces
     lie.  Linear rows: refitted targets froze the key nodes where they were (see
     SYM_LINEAR_STIFFNESS).

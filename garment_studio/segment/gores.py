@@ -106,12 +106,12 @@ def _seam_distances(centroids, region, pairs, seam_pairs, seam_of_pair, k_seams)
     return rows, dist
 
 
-def gore_data_term(prob, labels, classes, centroids, graph):
+def gore_data_term(prob, labels, classes, garment, graph):
     """The data term with the skirt's gores recounted from the seam lines, or None.
 
     ``prob`` (m, C) face probabilities, ``labels`` (m,) the cut's labels (class
-    indices into ``classes``), ``centroids`` (m, 3) face centroids in the garment
-    frame, ``graph`` the cut's face pairs (with ``pair_continuation``).  None
+    indices into ``classes``), ``garment`` the mesh they label (its geometry), ``graph``
+    the cut's face pairs (with ``pair_continuation``).  None
     unless the labels have a skirt, the mesh shows seam lines and MIN_GORES or
     more gore seams are found on the skirt, no more than ``classes`` has gore
     classes.  Otherwise a :class:`GoreRecount`: on the skirt's body its ``prob``
@@ -120,6 +120,7 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     seams may be godets', darts' or other straight chains: see segment.infer.
     """
     from garment_studio.mesh.topology import seam_line_edges
+    from garment_studio.segment.features import normalised_vertices
 
     gore_class = {int(m.group(1)): i for i, c in enumerate(classes) if (m := GORE_CLASS.match(c))}
     is_gore = np.zeros(len(classes), dtype=bool)
@@ -129,6 +130,8 @@ def gore_data_term(prob, labels, classes, centroids, graph):
     if graph.pair_continuation is None or not region.any():
         return None
     called_gored = bool(is_gore[labels[region]].mean() >= MIN_GORE_SHARE)
+    # Face centroids in the garment frame (right, up, front), only for garments with a skirt.
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
     centre, seams, seam_pairs, seam_theta = gore_seams(centroids, region, graph.pairs, graph.pair_length, on_line)
     k_seams = len(seams)

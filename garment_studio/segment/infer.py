@@ -296,12 +296,10 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
     godets').  With a ``template``, only if the gores found are its gores, its
     required ones all there.  ``cut(prob, allowed)`` runs the graph cut.
     """
-    from garment_studio.segment.features import normalised_vertices
     from garment_studio.segment.gores import GORE_CLASS, gore_data_term
     from garment_studio.segment.graphcut import seam_line_fit
 
-    centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
-    recount = gore_data_term(prob, labels, classes, centroids, cut_graph)
+    recount = gore_data_term(prob, labels, classes, geometry, cut_graph)
     if recount is None:
         return None
     if template is not None:

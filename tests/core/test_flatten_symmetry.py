@@ -21,7 +21,6 @@ def _residual(Z, A, B, normal=None, Q=None):
     system = SimpleNamespace(n_unknowns=len(Z))
     if normal is not None:
         normal = np.asarray(normal, dtype=float)
-        Q = np.eye(2) - 2.0 * np.outer(normal, normal)
     C, w = _symmetry_rows(system, [(np.asarray(A), np.asarray(B), Q, normal, 1.0)])
     assert np.all(w > 0)
     return C @ Z.T.reshape(-1)

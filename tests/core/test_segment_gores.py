@@ -53,11 +53,10 @@ def test_gores_are_counted_and_numbered_from_the_seam_lines(gored):
     true one: the count, the numbering and the boundaries come from the seam lines."""
     garment, truth, gores = gored
     graph = face_pairs(garment)
-    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     wrong = _renumbered(truth, lambda k: 1 + k // 2)
     gore_faces = np.isin(truth, [CLASSES.index(f"skirt_panel_{k}") for k in range(gores)])
     assert np.mean(wrong[gore_faces] == truth[gore_faces]) < 0.5
-    recount = gore_data_term(_one_hot(wrong), wrong, CLASSES, centroids, graph)
+    recount = gore_data_term(_one_hot(wrong), wrong, CLASSES, garment, graph)
     assert recount.found == gores and recount.called_gored
     assert sorted(CLASSES[c] for c in recount.columns) == sorted(f"skirt_panel_{k}" for k in range(gores))
     prob = recount.prob
@@ -74,18 +73,17 @@ def test_gores_are_counted_and_numbered_from_the_seam_lines(gored):
 def test_no_recount_without_seam_lines_or_a_skirt(gored):
     garment, truth, _ = gored
     graph = face_pairs(garment)
-    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     # A remesh or a scan: no seam lines, nothing to count.
-    assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, replace(graph, pair_continuation=None)) is None
+    assert gore_data_term(_one_hot(truth), truth, CLASSES, garment, replace(graph, pair_continuation=None)) is None
     # A skirt the labels do not call gored (its gores all named the front): the seams
     # are found, but the labels are not called gored (segment.infer then asks for evidence).
     is_gore = np.array([bool(GORE.match(c)) for c in CLASSES])
     one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
-    assert not gore_data_term(_one_hot(one_panel), one_panel, CLASSES, centroids, graph).called_gored
+    assert not gore_data_term(_one_hot(one_panel), one_panel, CLASSES, garment, graph).called_gored
     # No skirt: nothing to count.
     no_skirt = np.where(is_gore[truth], CLASSES.index("torso_front_left"), truth)
     no_skirt[np.isin(no_skirt, [CLASSES.index(c) for c in CLASSES if c.startswith("skirt_")])] = 0
-    assert gore_data_term(_one_hot(no_skirt), no_skirt, CLASSES, centroids, graph) is None
+    assert gore_data_term(_one_hot(no_skirt), no_skirt, CLASSES, garment, graph) is None
 
 
 def _cut(graph):
@@ -140,8 +138,7 @@ def test_godet_seams_are_not_taken_for_gores():
     garment = min(found, key=lambda c: c.mesh_path.stat().st_size).load()
     truth = class_labels(garment, CLASSES)
     graph = face_pairs(garment)
-    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
-    assert gore_data_term(_one_hot(truth), truth, CLASSES, centroids, graph) is not None  # seams are found
+    assert gore_data_term(_one_hot(truth), truth, CLASSES, garment, graph) is not None  # seams are found
     assert recount_gores(_one_hot(truth), truth, CLASSES, garment, graph, np.unique(truth), None, _cut(graph)) is None
 
 
@@ -154,7 +151,7 @@ def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
     island = truth == CLASSES.index("torso_back_left")
     assert island.any()
     labels = np.where(island, CLASSES.index("skirt_panel_0"), truth)
-    recount = gore_data_term(_one_hot(labels), labels, CLASSES, centroids, graph)
+    recount = gore_data_term(_one_hot(labels), labels, CLASSES, garment, graph)
     assert recount.found == gores
     got = recount.prob.argmax(axis=1)
     # The true gore of the skirt faces at the same angle around the body (within 2 degrees;
