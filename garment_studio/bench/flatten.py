@@ -415,6 +415,48 @@ def truing_effect(cg) -> list[dict]:
     return rows
 
 
+def _seam_truth_lines(seams: list[dict]) -> list[str]:
+    """What the constrained solve makes of the sewn seams, beside the true patterns' own lengths."""
+    seams = [s for s in seams if not s["dart"] and "true_ratio" in s]
+    if not seams:
+        return []
+
+    def buckets(group) -> str:
+        true = np.abs([s["true_mismatch_mm"] for s in group])
+        return (
+            f"the true pattern has {int(np.sum(true < 3))} of them plain (sides within 3 mm), "
+            f"{int(np.sum((true >= 3) & (true < 10)))} eased by 3-10 mm, {int(np.sum(true >= 10))} gathered by more"
+        )
+
+    held = [s for s in seams if not s["free"] and s["ease"] == 1.0]
+    free = [s for s in seams if s["free"]]
+    out = []
+    if held:
+        ours = np.abs([s["mismatch_mm"] for s in held])
+        largest = max(held, key=lambda s: abs(s["true_mismatch_mm"]))
+        out.append(
+            f"- plain seams held to equal length: {len(held)}, within {ours.max():.2f} mm; {buckets(held)} "
+            f"(largest: {largest['garment']} {largest['a'][0]}.{largest['a'][1]}, "
+            f"{largest['true_mismatch_mm']:+.0f} mm, which the drape hides)"
+        )
+    if free:
+        ours = np.array([s["length_a_mm"] - s["length_b_mm"] for s in free])
+        true = np.array([s["true_mismatch_mm"] for s in free])
+        gathered = np.abs(true) >= 10
+        out.append(
+            f"- seams left free (their flattened sides differ beyond the template's ease): {len(free)}; {buckets(free)}. "
+            f"On the gathered ones the longer side is the true pattern's in {int(np.sum(np.sign(ours[gathered]) == np.sign(true[gathered])))}"
+            f"/{int(gathered.sum())}, with a median {np.median(ours[gathered] / true[gathered]) * 100:.0f} % of the true "
+            f"difference (the rest is in gathers the drape folds away); achieved / true length ratio, "
+            f"largest gathers: "
+            + ", ".join(
+                f"{s['garment']} {s['a'][0]}.{s['a'][1]} {s['achieved_ratio']:.2f} / {s['true_ratio']:.2f}"
+                for s in sorted(free, key=lambda s: -abs(s["true_mismatch_mm"]))[:3]
+            )
+        )
+    return out
+
+
 def _truing_report(corpus) -> list[str]:
     rows = []
     for i, cg in enumerate(corpus, 1):
@@ -608,13 +650,21 @@ def run(args) -> int:
             f"{seams[0]}/{seams[1]}; symmetry pairs enforced: within a piece {sym['inner'][0]}/{sym['inner'][1]}, "
             f"between pieces {sym['mirror'][0]}/{sym['mirror'][1]}"
         )
-        flips = sum(r["rows"]["ours, constraints on"][1]["total"]["flipped"] for r in rows)
-        flips_off = sum(r["rows"]["ours, constraints off"][1]["total"]["flipped"] for r in rows)
-        flips_arap = sum(r["rows"]["libigl LSCM + ARAP (10 it.)"][1]["total"]["flipped"] for r in rows)
+        methods = ("ours, constraints on", "ours, constraints off", "libigl LSCM + ARAP (10 it.)")
+        flips = [sum(r["rows"][k][1]["total"]["flipped"] for r in rows) for k in methods]
         out.append(
-            f"- flipped triangles over the corpus: {flips} constrained, {flips_off} unconstrained "
-            f"(libigl LSCM + ARAP: {flips_arap})"
+            f"- flipped triangles over the corpus: {flips[0]} constrained, {flips[1]} unconstrained "
+            f"(libigl LSCM + ARAP: {flips[2]})"
         )
+        crossing = [
+            [f"{r['name']} {n}" for r in rows for n in r["rows"][k][1]["total"]["self_intersecting"]] for k in methods
+        ]
+        out.append(
+            f"- outlines crossing themselves over the corpus: {len(crossing[0])} constrained"
+            f"{' (' + ', '.join(crossing[0]) + ')' if crossing[0] else ''}, {len(crossing[1])} unconstrained "
+            f"(libigl LSCM + ARAP: {len(crossing[2])})"
+        )
+        out += _seam_truth_lines([s | {"garment": r["name"]} for r in rows for s in r["rows"][methods[0]][1]["seams"]])
         shear = {
             k: [r["rows"][k][1]["total"]["shear_mean_deg"] for r in rows]
             for k in ("ours, constraints on", "libigl LSCM + ARAP (10 it.)")

@@ -172,6 +172,28 @@ def truth_vertex_positions(faces: np.ndarray, corners: np.ndarray, n_vertices: i
     return out
 
 
+def true_run_length(faces: np.ndarray, corners: np.ndarray, run: np.ndarray) -> float:
+    """Length on the true pattern of the boundary run ``run`` (vertex indices into ``faces``).
+
+    Each edge is measured between the corners of the face it belongs to: a vertex
+    where a dart opens has one true position per side of the dart, and one position
+    per vertex would add the dart's mouth to a seam that ends there.
+    """
+    if len(run) < 2:
+        return 0.0
+    edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    lengths = np.linalg.norm(corners - np.roll(corners, -1, axis=1), axis=2).reshape(-1)
+    n = int(faces.max()) + 1
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    order = np.argsort(key)
+    wanted = np.minimum(run[:-1], run[1:]) * n + np.maximum(run[:-1], run[1:])
+    at = np.clip(np.searchsorted(key[order], wanted), 0, len(key) - 1)
+    found = key[order][at] == wanted
+    if not found.all():
+        return float("nan")
+    return float(lengths[order][at].sum())
+
+
 def truth_deviation(uv: np.ndarray, truth: np.ndarray, faces: np.ndarray | None = None) -> dict:
     """Compare a piece's layout with its true pattern, after the best rigid alignment (reflection allowed).
 
@@ -248,6 +270,13 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         ``pieces``: name -> metrics; ``seams``: list; ``symmetry``: list; ``total``: summary.
     """
     V3 = garment.vertices_mm
+    # Each piece's true pattern, one position per piece vertex (mm).
+    true_positions = {}
+    if truth_corners_cm is not None:
+        for p in pattern.pieces:
+            true_positions[p.name] = truth_vertex_positions(
+                p.faces, truth_corners_cm[p.face_ids] * 10.0, len(p.vertices)
+            )
     pieces = {}
     total_area = 0.0
     D_sum = 0.0
@@ -306,16 +335,15 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         every = m["segments"].values()
         m["straightness_all_max_mm"] = max((e["straightness_mm"] for e in every if "straightness_mm" in e), default=0.0)
         m["spline_all_max_mm"] = max((e["spline_mm"] for e in every if "spline_mm" in e), default=0.0)
-        if truth_corners_cm is not None:
-            truth = truth_vertex_positions(p.faces, truth_corners_cm[p.face_ids] * 10.0, len(X))
-            m["truth"] = truth_deviation(X, truth, p.faces)
+        if true_positions:
+            m["truth"] = truth_deviation(X, true_positions[p.name], p.faces)
         pieces[p.name] = m
         if np.isfinite(D):
             total_area += A
             D_sum += D * A
             out_sum += outside * A
             shear_sum += m["shear_mean_deg"] * A
-    # Seams: achieved length ratio beside the wanted one.
+    # Seams: achieved length ratio beside the wanted one (and the true pattern's).
     seams = []
     by_name = {p.name: p for p in pattern.pieces}
     for s in pattern.seams:
@@ -331,21 +359,27 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         common_b = np.flatnonzero(np.isin(sb.source_vertices, sa.source_vertices))
         if len(common_a) < 2 or len(common_b) < 2:
             continue
-        la = polyline_length(pa.vertices[sa.vertices[common_a[0] : common_a[-1] + 1]])
-        lb = polyline_length(pb.vertices[sb.vertices[common_b[0] : common_b[-1] + 1]])
-        seams.append(
-            {
-                "a": list(s.a),
-                "b": list(s.b),
-                "length_a_mm": la,
-                "length_b_mm": lb,
-                "ease": s.ease,
-                "achieved_ratio": la / lb if lb > 0 else float("nan"),
-                "mismatch_mm": la - s.ease * lb,
-                "dart": s.a[0] == s.b[0],
-                "free": bool(getattr(s, "free", False)),
-            }
-        )
+        run_a = sa.vertices[common_a[0] : common_a[-1] + 1]
+        run_b = sb.vertices[common_b[0] : common_b[-1] + 1]
+        la = polyline_length(pa.vertices[run_a])
+        lb = polyline_length(pb.vertices[run_b])
+        seam = {
+            "a": list(s.a),
+            "b": list(s.b),
+            "length_a_mm": la,
+            "length_b_mm": lb,
+            "ease": s.ease,
+            "achieved_ratio": la / lb if lb > 0 else float("nan"),
+            "mismatch_mm": la - s.ease * lb,
+            "dart": s.a[0] == s.b[0],
+            "free": bool(getattr(s, "free", False)),
+        }
+        if truth_corners_cm is not None:  # the same run of vertices on the true pattern
+            true_a = true_run_length(pa.faces, truth_corners_cm[pa.face_ids] * 10.0, run_a)
+            true_b = true_run_length(pb.faces, truth_corners_cm[pb.face_ids] * 10.0, run_b)
+            if np.isfinite(true_a) and np.isfinite(true_b) and true_b > 0:
+                seam |= {"true_ratio": true_a / true_b, "true_mismatch_mm": true_a - true_b}
+        seams.append(seam)
     # Symmetry: key nodes of mirrored segments after the best reflection (jointly per piece pair).
     groups: dict[tuple, list] = {}
     seg_names = {p.name: {s.name for s in p.segments} for p in pattern.pieces}

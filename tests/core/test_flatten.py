@@ -84,6 +84,40 @@ def test_truth_deviation_allows_reflection():
     assert dev["rms_mm"] < 1e-9 and dev["max_share"] < 1e-9
 
 
+def test_true_seam_length_measures_each_edge_on_its_own_face():
+    # Vertex 2 is a dart's mouth: it lies at (10, 10) on face 0 and at (12, 10) on
+    # face 1.  The run 1-2-3 is 10 mm along face 0 and 10 mm along face 1.
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    corners = np.array([[[0, 0], [10, 0], [10, 10]], [[0, 0], [12, 10], [2, 10]]], dtype=float)
+    assert metrics.true_run_length(faces, corners, np.array([1, 2, 3])) == pytest.approx(20.0)
+    # One position per vertex would take the mouth at (10, 10) on both sides: 18 mm.
+    positions = metrics.truth_vertex_positions(faces, corners, 4)
+    assert metrics.polyline_length(positions[[1, 2, 3]]) == pytest.approx(18.0)
+    assert np.isnan(metrics.true_run_length(faces, corners, np.array([1, 3])))  # no face has that edge
+
+
+def test_seams_true_length_ratio_is_the_specifications():
+    # With the garment's own specification as template, every seam's ease is the ratio
+    # of its two edges' lengths there; the true pattern's corners must give the same,
+    # darts' mouths at seam ends included (tshirt_1001_001's side seams end at one).
+    from garment_studio.bench.flatten import _match
+
+    root = default_corpus_root()
+    found = [cg for cg in iter_corpus(root) if cg.name == "tshirt_1001_001"] if root.is_dir() else []
+    if not found:
+        pytest.skip("corpus garment tshirt_1001_001 is not present")
+    cg = found[0]
+    g = cg.load()
+    system = prepare(g, _match(g, "spec", cg))
+    pattern = to_pattern(system, run(system, Weights(), Toggles()), Weights(), Toggles())
+    seams = metrics.pattern_metrics(pattern, system.garment, cg.pattern_corners_cm())["seams"]
+    sewn = [s for s in seams if not s["dart"] and min(s["length_a_mm"], s["length_b_mm"]) > 30]
+    assert len(sewn) >= 6
+    assert sum(abs(s["ease"] - 1.0) > 0.05 for s in sewn) >= 2  # eased ones among them
+    for s in sewn:
+        assert s["true_ratio"] == pytest.approx(s["ease"], abs=0.01), (s["a"], s["b"])
+
+
 # ----------------------------------------------------------------- solver
 def test_flat_panel_flattens_to_itself_in_mm_whatever_the_units():
     results = []
