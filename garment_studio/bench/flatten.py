@@ -439,10 +439,10 @@ def _seam_truth_lines(seams: list[dict]) -> list[str]:
             f"(largest: {largest['garment']} {largest['a'][0]}.{largest['a'][1]}, "
             f"{largest['true_mismatch_mm']:+.0f} mm, which the drape hides)"
         )
-    if free:
-        ours = np.array([s["length_a_mm"] - s["length_b_mm"] for s in free])
-        true = np.array([s["true_mismatch_mm"] for s in free])
-        gathered = np.abs(true) >= 10
+    ours = np.array([s["length_a_mm"] - s["length_b_mm"] for s in free])
+    true = np.array([s["true_mismatch_mm"] for s in free])
+    gathered = np.abs(true) >= 10
+    if gathered.any():
         out.append(
             f"- seams left free (their flattened sides differ beyond the template's ease): {len(free)}; {buckets(free)}. "
             f"On the gathered ones the longer side is the true pattern's in {int(np.sum(np.sign(ours[gathered]) == np.sign(true[gathered])))}"
@@ -452,6 +452,7 @@ def _seam_truth_lines(seams: list[dict]) -> list[str]:
             + ", ".join(
                 f"{s['garment']} {s['a'][0]}.{s['a'][1]} {s['achieved_ratio']:.2f} / {s['true_ratio']:.2f}"
                 for s in sorted(free, key=lambda s: -abs(s["true_mismatch_mm"]))[:3]
+                if abs(s["true_mismatch_mm"]) >= 10
             )
         )
     return out

@@ -183,7 +183,7 @@ def true_run_length(faces: np.ndarray, corners: np.ndarray, run: np.ndarray) -> 
         return 0.0
     edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
     lengths = np.linalg.norm(corners - np.roll(corners, -1, axis=1), axis=2).reshape(-1)
-    n = int(faces.max()) + 1
+    n = int(max(faces.max(), run.max())) + 1
     key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
     order = np.argsort(key)
     wanted = np.minimum(run[:-1], run[1:]) * n + np.maximum(run[:-1], run[1:])

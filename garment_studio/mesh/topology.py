@@ -82,7 +82,7 @@ def seam_line_edges(continuation: np.ndarray, length: np.ndarray) -> np.ndarray:
 
 
 def edge_continuation(
-    vertices: np.ndarray, edges: np.ndarray, reach: int = SEAM_LINE_REACH, max_degree: int = 32
+    vertices: np.ndarray, edges: np.ndarray, reach: int = SEAM_LINE_REACH, max_degree: int = 32, normals=None
 ) -> np.ndarray:
     """(e,) radians: how straight a chain of edges runs on through each edge.
 
@@ -96,7 +96,9 @@ def edge_continuation(
     0.2-1.7 / 0.0-0.2 % of the others; on remeshed copies (decimated, then
     subdivided, which leaves pairs of collinear edges) 1.3-3.8 / 0.0-0.3 % of
     all.  At a vertex an edge is compared with at most ``max_degree`` - 1 of
-    the others (bounded work on fans).
+    the others (bounded work on fans).  With ``normals`` (per vertex, unit), the
+    turns are measured in each vertex's tangent plane: how much the chain
+    turns on the cloth, not with it.
     """
     V = np.asarray(vertices, dtype=np.float64)
     E = np.asarray(edges, dtype=np.int64)
@@ -114,6 +116,9 @@ def edge_continuation(
     rank = np.arange(len(inc_v)) - start
     # Direction of each edge away from the shared vertex.
     away = V[inc_other] - V[inc_v]
+    if normals is not None:
+        n = normals[inc_v]
+        away -= np.einsum("ij,ij->i", away, n)[:, None] * n
     away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-300)
     best_cos = np.full(len(inc_v), -1.0)
     best_next = np.arange(len(inc_v))  # incidence (same vertex) of the straightest continuation

@@ -33,11 +33,15 @@ MIN_GORES = 3
 # A seam: a peak of the seam-line length over the angle around the up axis (1-degree
 # bins, smoothed over 3 degrees) holding at least this share of the strongest peak's
 # length.  Corpus gored garments: true seams 0.26-1.0 of the strongest, other peaks
-# 0.05 or less (seam lines off the gore seams: waist shaping, stray straight chains).
+# 0.05 or less (seam lines off the gore seams: waist shaping, stray straight chains),
+# except one beside a gore seam (see SEAM_MIN_GAP_DEG).
 SEAM_PEAK_SHARE = 0.2
 # ... and at least this much seam-line length per unit of the skirt's height (a seam
 # running the whole height with no gaps has 1).
 SEAM_PEAK_MIN = 0.05
+# Two seams are at least this far apart around the body (15 gores: 24 degrees); a
+# closer peak is a stray seam line beside a gore seam (dress_2002_004's right side).
+SEAM_MIN_GAP_DEG = 15.0
 BIN_DEG = 1.0
 SMOOTH_DEG = 3.0
 # Weight of the seam-distance gore in the data term (the rest is spread over all gores);
@@ -82,7 +86,13 @@ def gore_seams(centroids, region, pairs, pair_length, on_line):
     height = float(np.ptp(centroids[region, 1])) or 1.0
     mass = np.array([hist[(p + np.arange(-half, half + 1)) % bins].sum() for p in peaks]) / height
     keep = (mass >= SEAM_PEAK_MIN) & (mass >= SEAM_PEAK_SHARE * (mass.max() if len(mass) else 0.0))
-    angles = np.sort((peaks[keep] + 0.5) * BIN_DEG - 180)
+    # Of two peaks closer than SEAM_MIN_GAP_DEG the stronger is the seam.
+    kept: list[float] = []
+    for k in np.flatnonzero(keep)[np.argsort(-mass[keep])]:
+        angle = (peaks[k] + 0.5) * BIN_DEG - 180
+        if all(abs((angle - a + 180) % 360 - 180) >= SEAM_MIN_GAP_DEG for a in kept):
+            kept.append(angle)
+    angles = np.sort(np.array(kept, dtype=np.float64))
     return centre, angles, inside, theta
 
 

@@ -161,3 +161,26 @@ def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
     angle = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
     same = [np.bincount(truth[skirt][np.abs((angle[skirt] - a + 180) % 360 - 180) < 2]).argmax() for a in angle[island]]
     assert np.mean(got[island] == np.array(same)) > 0.7  # 0.82; every face one gore without the rule
+
+
+def test_a_stray_seam_line_beside_a_gore_seam_is_no_gore():
+    # Six seams 60 degrees apart, and weaker stray lines 12 degrees beside two of
+    # them (dress_2002_004 shows one at its right side): six gores, not eight.
+    from garment_studio.segment.gores import gore_seams
+
+    lines = [(a, 0.5) for a in range(0, 360, 60)] + [(72, 0.3), (252, 0.3)]
+    centroids, pairs, length = [], [], []
+    for angle, total in lines:
+        for y in np.linspace(0.0, 1.0, 10):
+            for side in (-0.2, 0.2):  # the two faces either side of the line
+                t = np.radians(angle + side)
+                centroids.append([np.sin(t), y, np.cos(t)])
+            pairs.append([len(centroids) - 2, len(centroids) - 1])
+            length.append(total / 10)
+    centroids = np.array(centroids)
+    _, angles, _, _ = gore_seams(
+        centroids, np.ones(len(centroids), bool), np.array(pairs), np.array(length), np.ones(len(pairs), bool)
+    )
+    assert len(angles) == 6
+    off = (np.sort(np.mod(angles + 1.0, 360)) - 1.0) - np.arange(0, 360, 60)
+    assert np.all(np.abs(off) <= 1.0), angles

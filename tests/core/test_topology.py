@@ -88,3 +88,22 @@ def test_seam_lines_run_straight_on_and_other_edges_seldom_do():
     # SEAM_LINE_REACH (3) along the chain see too: all others run straight on.
     assert on_seam.sum() == 30 and (turn[on_seam] < 1.0).sum() == 30 - 2 * (1 + 3)
     assert np.mean(turn[inner & ~on_seam] < 6.0) < 0.02
+
+
+def test_a_seam_around_a_tube_turns_in_space_but_not_on_the_cloth():
+    # A sleeve-thin tube of 24 edges around: each ring edge turns 15 degrees in space
+    # and none in the tube's tangent plane (a sleeve or leg seam; see _face_pairs).
+    g = tube_garment(radius=5.0, height=20.0, n_around=24, n_up=8)
+    topo = edge_topology(g.faces)
+    V, F = g.vertices, g.faces
+    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    normals = np.zeros_like(V)
+    np.add.at(normals, F.reshape(-1), np.repeat(cross, 3, axis=0))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    a, b = topo.edges.T
+    ring = np.isclose(V[a, 1], V[b, 1]) & (topo.face_count == 2)
+    in_space = np.degrees(edge_continuation(V, topo.edges))
+    on_cloth = np.degrees(edge_continuation(V, topo.edges, normals=normals))
+    assert ring.sum() >= 24 * 5
+    assert np.all(in_space[ring] > 14.0)
+    assert np.all(on_cloth[ring] < 1.0)
