@@ -143,12 +143,25 @@ def face_pairs(garment: Garment) -> FacePairs:
     dblarea = np.linalg.norm(cross, axis=1)
     fn = np.divide(cross, dblarea[:, None], out=np.zeros_like(cross), where=dblarea[:, None] > 0)
     topo = edge_topology(F)
-    return _face_pairs(V, F, fn, dblarea, face_adjacency(F, topo), topo)
+    return _face_pairs(V, F, fn, dblarea, face_adjacency(F, topo), topo, _unit(_integrated_normals(F, cross, len(V))))
 
 
-def _face_pairs(V, F, fn, dblarea, adj, topo) -> FacePairs:
+def _integrated_normals(F: np.ndarray, cross: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) per vertex, a third of each face's area times its normal (``cross``: the
+    faces' edge cross products): the exact integral of the face normal field."""
+    out = np.zeros((n, 3))
+    for k in range(3):
+        np.add.at(out, F[:, k], cross / 6.0)
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-18)
+
+
+def _face_pairs(V, F, fn, dblarea, adj, topo, vertex_normals) -> FacePairs:
     """:func:`face_pairs` from the normalised vertices, face normals, doubled areas, face
-    adjacency and edge topology."""
+    adjacency, edge topology and unit vertex normals."""
     fi = np.repeat(np.arange(len(F)), 3)
     fj = adj.reshape(-1)
     once = (fj >= 0) & (fi < fj)
@@ -156,18 +169,15 @@ def _face_pairs(V, F, fn, dblarea, adj, topo) -> FacePairs:
     length = np.linalg.norm(V[corner_b] - V[corner_a], axis=1)[once]
     i, j = fi[once], fj[once]
     dihedral = np.arccos(np.clip(np.einsum("ij,ij->i", fn[i], fn[j]), -1.0, 1.0))
-    # Area-weighted vertex normals: a seam line's turn is measured in the cloth's
-    # tangent plane (see edge_continuation).
-    normals = np.zeros_like(V)
-    np.add.at(normals, F.reshape(-1), np.repeat(fn * dblarea[:, None], 3, axis=0))
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     # A seam line runs on within SEAM_LINE_ANGLE in space or half that in the tangent
     # plane: a seam around a leg or a sleeve turns some 14 degrees an edge in space
     # and almost none on the cloth.  Test split, share of true seam length on seam
     # lines / of seam-line length on true seams: 39 / 84 % in space only, 59 / 83 %
     # with the tangent turn (67 / 82 % at the full angle, but subdivided copies then
     # fall to 39 % precision and a gored skirt's seams split in two).
-    continuation = np.minimum(edge_continuation(V, topo.edges), 2.0 * edge_continuation(V, topo.edges, normals=normals))
+    continuation = np.minimum(
+        edge_continuation(V, topo.edges), 2.0 * edge_continuation(V, topo.edges, normals=vertex_normals)
+    )
     continuation = _without_lattice_chains(continuation, topo, len(V))
     continuation = continuation[topo.face_edges.reshape(-1)[once]]
     return FacePairs(np.stack([i, j], axis=1), length, dihedral, dblarea / dblarea.sum(), continuation)
@@ -322,10 +332,8 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     # Vertex normals (area weighted) for the smoothed normal field.
     # Integrated normal per vertex (a third of each face's area times its normal): the exact
     # integral of the face normal field, so its smoothing does not change under refinement.
-    vn_int = np.zeros((n, 3))
-    for k in range(3):
-        np.add.at(vn_int, F[:, k], cross / 6.0)
-    vn = vn_int / np.maximum(np.linalg.norm(vn_int, axis=1, keepdims=True), 1e-18)
+    vn_int = _integrated_normals(F, cross, n)
+    vn = _unit(vn_int)
 
     # Boundary edges: line measure per vertex (half of each adjacent rim edge's length).
     topo = edge_topology(F)
@@ -421,7 +429,7 @@ def face_graph_features(garment: Garment) -> FaceGraph:
     edge = np.concatenate([edge_nb, edge_self])
 
     # Undirected pairs (each once) for the coherence loss and the graph cut.
-    cut = _face_pairs(V, F, fn, dblarea, adj, topo)
+    cut = _face_pairs(V, F, fn, dblarea, adj, topo, vn)
     cluster, csrc, cdst, cedge = _clusters(cen, area, cut.pairs)
 
     return FaceGraph(
