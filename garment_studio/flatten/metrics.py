@@ -270,13 +270,6 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         ``pieces``: name -> metrics; ``seams``: list; ``symmetry``: list; ``total``: summary.
     """
     V3 = garment.vertices_mm
-    # Each piece's true pattern, one position per piece vertex (mm).
-    true_positions = {}
-    if truth_corners_cm is not None:
-        for p in pattern.pieces:
-            true_positions[p.name] = truth_vertex_positions(
-                p.faces, truth_corners_cm[p.face_ids] * 10.0, len(p.vertices)
-            )
     pieces = {}
     total_area = 0.0
     D_sum = 0.0
@@ -335,8 +328,9 @@ def pattern_metrics(pattern, garment, truth_corners_cm: np.ndarray | None = None
         every = m["segments"].values()
         m["straightness_all_max_mm"] = max((e["straightness_mm"] for e in every if "straightness_mm" in e), default=0.0)
         m["spline_all_max_mm"] = max((e["spline_mm"] for e in every if "spline_mm" in e), default=0.0)
-        if true_positions:
-            m["truth"] = truth_deviation(X, true_positions[p.name], p.faces)
+        if truth_corners_cm is not None:
+            truth = truth_vertex_positions(p.faces, truth_corners_cm[p.face_ids] * 10.0, len(X))
+            m["truth"] = truth_deviation(X, truth, p.faces)
         pieces[p.name] = m
         if np.isfinite(D):
             total_area += A
