@@ -428,14 +428,16 @@ def _seam_truth_lines(seams: list[dict]) -> list[str]:
             f"{int(np.sum((true >= 3) & (true < 10)))} eased by 3-10 mm, {int(np.sum(true >= 10))} gathered by more"
         )
 
-    held = [s for s in seams if not s["free"] and s["ease"] == 1.0]
+    from garment_studio.flatten.solver import MAX_EASE
+
+    held = [s for s in seams if not s["free"] and abs(s["ease"] - 1.0) <= MAX_EASE]
     free = [s for s in seams if s["free"]]
     out = []
     if held:
         ours = np.abs([s["mismatch_mm"] for s in held])
         largest = max(held, key=lambda s: abs(s["true_mismatch_mm"]))
         out.append(
-            f"- plain seams held to equal length: {len(held)}, within {ours.max():.2f} mm; {buckets(held)} "
+            f"- plain seams held to their length: {len(held)}, within {ours.max():.2f} mm; {buckets(held)} "
             f"(largest: {largest['garment']} {largest['a'][0]}.{largest['a'][1]}, "
             f"{largest['true_mismatch_mm']:+.0f} mm, which the drape hides)"
         )
