@@ -680,3 +680,34 @@ def test_lines_held_for_want_of_jitter_do_not_tear_pieces(name, remeshed, monkey
     assert held > held_raw if remeshed else held >= held_raw
     assert worst < 3.0 and flips == 0
     assert worst_curves_only < 3.0
+
+
+def test_bench_sorts_seams_by_what_the_true_pattern_does():
+    from garment_studio.bench.flatten import _seam_truth_lines
+
+    def seam(la, lb, true_mismatch, free, ease=1.0):
+        return {
+            "a": ["skirt", "e0"],
+            "b": ["waistband", "e1"],
+            "garment": "g",
+            "dart": False,
+            "free": free,
+            "ease": ease,
+            "length_a_mm": la,
+            "length_b_mm": lb,
+            "mismatch_mm": la - ease * lb,
+            "achieved_ratio": la / lb,
+            "true_ratio": (lb + true_mismatch) / lb,
+            "true_mismatch_mm": true_mismatch,
+        }
+
+    held = [seam(100.0, 100.2, 0.0, False), seam(200.0, 200.0, 5.0, False), seam(300.0, 300.0, -40.0, False)]
+    free = [seam(130.0, 100.0, 50.0, True), seam(90.0, 100.0, -20.0, True), seam(104.0, 100.0, 1.0, True)]
+    held_line, free_line = _seam_truth_lines(held + free)
+    assert "held to their length: 3, within 0.20 mm" in held_line
+    assert "1 of them plain" in held_line and "1 eased by 3-10 mm, 1 gathered by more" in held_line
+    assert "-40 mm" in held_line  # the largest true difference
+    assert "left free" in free_line and "1 of them plain" in free_line and "2 gathered by more" in free_line
+    # Both gathered ones come out longer on the true pattern's side, at 60 % and 50 % of it.
+    assert "2/2" in free_line and "median 55 %" in free_line
+    assert _seam_truth_lines([seam(100.0, 100.0, 0.0, False) | {"dart": True}]) == []
