@@ -60,6 +60,11 @@ class GoreRecount:
     region: np.ndarray  # (m,) bool, the skirt's body in the labels
 
 
+def _wrap(degrees):
+    """Angles (degrees) brought into [-180, 180)."""
+    return (degrees + 180) % 360 - 180
+
+
 def _angles(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Degrees around the up axis (garment frame: right, up, front), 0 at the front."""
     d = points - centre
@@ -90,7 +95,7 @@ def gore_seams(centroids, region, pairs, pair_length, on_line):
     kept: list[float] = []
     for k in np.flatnonzero(keep)[np.argsort(-mass[keep])]:
         angle = (peaks[k] + 0.5) * BIN_DEG - 180
-        if all(abs((angle - a + 180) % 360 - 180) >= SEAM_MIN_GAP_DEG for a in kept):
+        if all(abs(_wrap(angle - a)) >= SEAM_MIN_GAP_DEG for a in kept):
             kept.append(angle)
     angles = np.sort(np.array(kept, dtype=np.float64))
     return centre, angles, inside, theta
@@ -148,7 +153,7 @@ def gore_data_term(prob, labels, classes, garment, graph):
     if k_seams < MIN_GORES or any(n not in gore_class for n in range(k_seams)):
         return None
     # Each seam-line edge belongs to the nearest seam, if within 0.4 of the gap to the next.
-    off = np.abs((seam_theta[:, None] - seams[None, :] + 180) % 360 - 180)
+    off = np.abs(_wrap(seam_theta[:, None] - seams[None, :]))
     nearest = off.argmin(axis=1)
     gap = np.minimum(np.diff(np.r_[seams[-1] - 360, seams]), np.diff(np.r_[seams, seams[0] + 360]))
     seam_of_pair = np.where(off[np.arange(len(nearest)), nearest] < 0.4 * gap[nearest], nearest, -1)
@@ -164,7 +169,7 @@ def gore_data_term(prob, labels, classes, garment, graph):
     gore_of_face = np.where(between >= 0, between, by_angle)
     # Numbering: gore 0 is the one whose middle is nearest the -right side (-90 degrees).
     middle = seams - 0.5 * ((seams - np.roll(seams, 1)) % 360)
-    zero = int(np.argmin(np.abs((middle + 90 + 180) % 360 - 180)))
+    zero = int(np.argmin(np.abs(_wrap(middle + 90))))
     columns = np.array([gore_class[n] for n in (np.arange(k_seams) - zero) % k_seams])
     out = np.array(prob, dtype=np.float64, copy=True)
     mass = out[np.ix_(rows, np.flatnonzero(body))].sum(axis=1)
