@@ -148,7 +148,7 @@ def _truth_D(garment, truth_cm: np.ndarray) -> float:
 
 def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False) -> dict:
     """Timings and metrics of one corpus garment."""
-    from garment_studio.flatten.solver import Toggles, Weights, _dart_pairs, _rest_stretch_D, prepare, run
+    from garment_studio.flatten.solver import PROBLEMS, Toggles, Weights, _dart_pairs, _rest_stretch_D, prepare, run
 
     garment = cg.load()
     truth = cg.pattern_corners_cm()
@@ -223,11 +223,7 @@ def bench_garment(cg, template: str, repeat: int, straighten_bent: bool = False)
         "rows": rows,
         "darts": {d.panel for d in getattr(match, "darts", ())},
         "opened_darts": darts,
-        "problems": list(system.problems)
-        + list(system.cache.get("fit_problems", []))
-        + list(system.cache.get("sym_problems", []))
-        + list(system.cache.get("seam_problems", []))
-        + list(system.cache.get("outline_problems", [])),
+        "problems": list(system.problems) + [m for k in PROBLEMS for m in system.cache.get(k, [])],
     }
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from garment_studio.flatten import bspline
 from garment_studio.flatten.pattern_file import Pattern, Piece, Seam, Segment
-from garment_studio.flatten.solver import _dart_pairs
+from garment_studio.flatten.solver import PROBLEMS, _dart_pairs
 
 
 def _grain_line(X: np.ndarray) -> np.ndarray:
@@ -136,10 +136,5 @@ def to_pattern(system, step, weights=None, toggles=None) -> Pattern:
             if toggles is None or toggles.inner or toggles.mirror
             else [],
         },
-        problems=tuple(system.problems)
-        + tuple(known.get("fit_problems", ()))
-        + tuple(known.get("sym_problems", ()))
-        + tuple(known.get("seam_problems", ()))
-        + tuple(known.get("flip_problems", ()))
-        + tuple(known.get("outline_problems", ())),
+        problems=tuple(system.problems) + tuple(m for k in PROBLEMS for m in known.get(k, ())),
     )

@@ -424,18 +424,11 @@ class SolveStep:
     decisions: dict | None = None
 
 
+# The system.cache entries in which a solve reports problems (lists of messages).
+PROBLEMS = ("fit_problems", "sym_problems", "seam_problems", "flip_problems", "outline_problems")
 # The system.cache entries a solve leaves for to_pattern: lines held, seams left free,
 # symmetry pairs not enforced, problems.
-DECISIONS = (
-    "solved_fits",
-    "free_seams",
-    "unenforced_symmetry",
-    "fit_problems",
-    "sym_problems",
-    "seam_problems",
-    "flip_problems",
-    "outline_problems",
-)
+DECISIONS = ("solved_fits", "free_seams", "unenforced_symmetry", *PROBLEMS)
 
 
 # ------------------------------------------------------------------ prepare
