@@ -34,8 +34,15 @@ MIN_GORES = 3
 # bins, smoothed over 3 degrees) holding at least this share of the strongest peak's
 # length.  Corpus gored garments: true seams 0.26-1.0 of the strongest, other peaks
 # 0.05 or less (seam lines off the gore seams: waist shaping, stray straight chains),
-# except one beside a gore seam (see SEAM_MIN_GAP_DEG).
+# except one beside a gore seam (see SEAM_MIN_GAP_DEG).  A godet skirt's partial seams
+# pass too, and are told apart by segment.infer's seam-evidence test, which at a lower
+# bar took the subdivided copy of dress_1001_001 for 9 gores (70.6 -> 31.8 %).
 SEAM_PEAK_SHARE = 0.2
+# ... where the labels already call the skirt gored.  A seam the labels leave half
+# outside the skirt shows less: dress_2001_003's at -103 degrees holds 0.20-0.27 of the
+# strongest with a fold model (at 0.2 it found 9 gores of 10 with the graph cut's zone
+# weight at 0.03, 80.1 -> 69.8 %); 0.12 lies between 0.05 and 0.26 on a log scale.
+SEAM_PEAK_SHARE_GORED = 0.12
 # ... and at least this much seam-line length per unit of the skirt's height (a seam
 # running the whole height with no gaps has 1).
 SEAM_PEAK_MIN = 0.05
@@ -71,8 +78,8 @@ def _angles(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(d[:, 0], d[:, 2]))
 
 
-def gore_seams(centroids, region, pairs, pair_length, on_line):
-    """The gore seams in ``region`` (m,) bool.
+def gore_seams(centroids, region, pairs, pair_length, on_line, peak_share: float = SEAM_PEAK_SHARE):
+    """The gore seams in ``region`` (m,) bool: peaks of at least ``peak_share`` of the strongest.
 
     Returns ``(centre, angles (K,) sorted, pair ids of seam-line edges inside the
     region, their angles)``; ``centre`` is the region's mean face centroid.
@@ -90,7 +97,7 @@ def gore_seams(centroids, region, pairs, pair_length, on_line):
     half = int(np.ceil(3 * SMOOTH_DEG / BIN_DEG))
     height = float(np.ptp(centroids[region, 1])) or 1.0
     mass = np.array([hist[(p + np.arange(-half, half + 1)) % bins].sum() for p in peaks]) / height
-    keep = (mass >= SEAM_PEAK_MIN) & (mass >= SEAM_PEAK_SHARE * (mass.max() if len(mass) else 0.0))
+    keep = (mass >= SEAM_PEAK_MIN) & (mass >= peak_share * (mass.max() if len(mass) else 0.0))
     # Of two peaks closer than SEAM_MIN_GAP_DEG the stronger is the seam.
     kept: list[float] = []
     for k in np.flatnonzero(keep)[np.argsort(-mass[keep])]:
@@ -148,7 +155,10 @@ def gore_data_term(prob, labels, classes, garment, graph):
     # Face centroids in the garment frame (right, up, front), only for garments with a skirt.
     centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
-    centre, seams, seam_pairs, seam_theta = gore_seams(centroids, region, graph.pairs, graph.pair_length, on_line)
+    share = SEAM_PEAK_SHARE_GORED if called_gored else SEAM_PEAK_SHARE
+    centre, seams, seam_pairs, seam_theta = gore_seams(
+        centroids, region, graph.pairs, graph.pair_length, on_line, share
+    )
     k_seams = len(seams)
     if k_seams < MIN_GORES or any(n not in gore_class for n in range(k_seams)):
         return None

@@ -66,8 +66,16 @@ LOW_CONFIDENCE = 0.6
 #     (pants_2003_001 84.2 -> 91.5 %, pants_1002_001 81.4 -> 84.2 %, shirt_mean
 #     91.4 -> 92.7 %; no garment lost a panel, and `garment-studio run` on all 28
 #     corpus garments cut as many pieces as before)
+# Session 16, type detected, test split (shipped model) / 19 held-out garments (session
+# 13's leave-one-design-out fold models), with segment.gores.SEAM_PEAK_SHARE 0.12:
+#   16, 0.06, 12:                                       84.42 / 81.91 %
+#   16, 0.03, 12:                                       85.67 / 82.36 %
+#     (pants_2003_001's back waistband snaps to its seam, 91.9 -> 99.9 %, skirt_1003_001
+#     85.6 -> 91.9 %, dress_1001_001 70.0 -> 71.3 %; pants_1002_001 89.0 -> 88.3 %;
+#     at a peak share of 0.2 dress_2001_003 found 9 of its 10 gores, 80.1 -> 69.8 %;
+#     `garment-studio run` on all 28 garments cut as many pieces as with 0.06)
 NETWORK_ZONE_RINGS = 16
-NETWORK_ZONE_WEIGHT = 0.06
+NETWORK_ZONE_WEIGHT = 0.03
 # Below this probability of the detected garment type, the result says so.
 UNSURE_TYPE = 0.8
 # Another garment type with the boundary-loop count of the garment (a top for a

@@ -163,12 +163,10 @@ def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
     assert np.mean(got[island] == np.array(same)) > 0.7  # 0.82; every face one gore without the rule
 
 
-def test_a_stray_seam_line_beside_a_gore_seam_is_no_gore():
-    # Six seams 60 degrees apart, and weaker stray lines 12 degrees beside two of
-    # them (dress_2002_004 shows one at its right side): six gores, not eight.
+def _seam_angles(lines, **kw):
+    """The gore seams found on vertical seam lines ``[(degrees, total length)]`` of a unit-height skirt."""
     from garment_studio.segment.gores import gore_seams
 
-    lines = [(a, 0.5) for a in range(0, 360, 60)] + [(72, 0.3), (252, 0.3)]
     centroids, pairs, length = [], [], []
     for angle, total in lines:
         for y in np.linspace(0.0, 1.0, 10):
@@ -178,9 +176,29 @@ def test_a_stray_seam_line_beside_a_gore_seam_is_no_gore():
             pairs.append([len(centroids) - 2, len(centroids) - 1])
             length.append(total / 10)
     centroids = np.array(centroids)
-    _, angles, _, _ = gore_seams(
-        centroids, np.ones(len(centroids), bool), np.array(pairs), np.array(length), np.ones(len(pairs), bool)
-    )
+    return gore_seams(
+        centroids, np.ones(len(centroids), bool), np.array(pairs), np.array(length), np.ones(len(pairs), bool), **kw
+    )[1]
+
+
+def test_a_stray_seam_line_beside_a_gore_seam_is_no_gore():
+    # Six seams 60 degrees apart, and weaker stray lines 12 degrees beside two of
+    # them (dress_2002_004 shows one at its right side): six gores, not eight.
+    angles = _seam_angles([(a, 0.5) for a in range(0, 360, 60)] + [(72, 0.3), (252, 0.3)])
     assert len(angles) == 6
     off = (np.sort(np.mod(angles + 1.0, 360)) - 1.0) - np.arange(0, 360, 60)
     assert np.all(np.abs(off) <= 1.0), angles
+
+
+def test_a_gore_seam_the_labels_half_miss_counts_where_they_call_the_skirt_gored():
+    # One of six seams shows 15 % of the others' length (the labels put most of it
+    # outside the skirt: dress_2001_003's seam at -103 degrees with a fold model,
+    # 0.20-0.27 of the strongest), two stray lines 30 degrees from any seam 6 %.
+    from garment_studio.segment.gores import SEAM_PEAK_SHARE_GORED
+
+    lines = [(a, 2.0 if a else 0.3) for a in range(0, 360, 60)] + [(150, 0.12), (330, 0.12)]
+    angles = _seam_angles(lines, peak_share=SEAM_PEAK_SHARE_GORED)
+    off = (np.sort(np.mod(angles + 1.0, 360)) - 1.0) - np.arange(0, 360, 60)
+    assert len(angles) == 6 and np.all(np.abs(off) <= 1.0), angles
+    # Where they do not (a godet skirt's partial seams would pass), the weak seam does not count.
+    assert len(_seam_angles(lines)) == 5
