@@ -108,8 +108,9 @@ def gore_seams(centroids, region, pairs, pair_length, on_line, peak_share: float
     return centre, angles, inside, theta
 
 
-def _seam_distances(centroids, region, pairs, seam_pairs, seam_of_pair, k_seams):
-    """(K, r) surface distance (over face centroids) from each seam to the region's faces."""
+def region_distances(centroids, region, pairs, sources) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, dist)``: the faces of ``region`` (m,) bool and their (K, r) surface distance
+    (over face centroids, inside the region) from each of the K face-index arrays ``sources``."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
@@ -120,11 +121,10 @@ def _seam_distances(centroids, region, pairs, seam_pairs, seam_of_pair, k_seams)
     a, b = pos[pairs[both, 0]], pos[pairs[both, 1]]
     w = np.linalg.norm(centroids[pairs[both, 0]] - centroids[pairs[both, 1]], axis=1) + 1e-12
     graph = sp.coo_matrix((np.r_[w, w], (np.r_[a, b], np.r_[b, a])), shape=(len(rows), len(rows))).tocsr()
-    dist = np.full((k_seams, len(rows)), np.inf)
-    for k in range(k_seams):
-        sources = np.unique(pos[pairs[seam_pairs[seam_of_pair == k]].reshape(-1)])
-        if len(sources):
-            dist[k] = dijkstra(graph, indices=sources, min_only=True)
+    dist = np.full((len(sources), len(rows)), np.inf)
+    for k, faces in enumerate(sources):
+        if len(faces):
+            dist[k] = dijkstra(graph, indices=pos[faces], min_only=True)
     return rows, dist
 
 
@@ -167,7 +167,8 @@ def gore_data_term(prob, labels, classes, garment, graph):
     nearest = off.argmin(axis=1)
     gap = np.minimum(np.diff(np.r_[seams[-1] - 360, seams]), np.diff(np.r_[seams, seams[0] + 360]))
     seam_of_pair = np.where(off[np.arange(len(nearest)), nearest] < 0.4 * gap[nearest], nearest, -1)
-    rows, dist = _seam_distances(centroids, region, graph.pairs, seam_pairs, seam_of_pair, k_seams)
+    seam_faces = [np.unique(graph.pairs[seam_pairs[seam_of_pair == k]].reshape(-1)) for k in range(k_seams)]
+    rows, dist = region_distances(centroids, region, graph.pairs, seam_faces)
     # Gore j lies between seams j-1 and j (by angle): a face whose two nearest seams
     # are neighbours is in the gore between them; otherwise its angle decides.
     order = np.argsort(dist, axis=0)

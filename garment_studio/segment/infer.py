@@ -331,6 +331,36 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
     return recount.prob, gore_labels, note
 
 
+def recount_bands(prob, labels, classes, geometry, cut_graph, allowed, cut):
+    """``(prob, labels, note or None)`` with the trouser legs' cuffs and flares counted on
+    the mesh's ring seams (segment.bands), or None to keep ``labels``.
+
+    Taken where the labels already have exactly the bands found; otherwise only on
+    :func:`seam_evidence` against ``labels`` on the legs (a band the labels have more
+    may sit on a ring seam that does not show, as gathered ones do not).
+    ``cut(prob, allowed)`` runs the graph cut.
+    """
+    from garment_studio.segment.bands import band_data_term
+    from garment_studio.segment.graphcut import seam_line_fit
+
+    recount = band_data_term(prob, labels, classes, geometry, cut_graph, allowed)
+    if recount is None:
+        return None
+    band_labels = cut(recount.prob, allowed)
+    if not recount.called and not seam_evidence(
+        seam_line_fit(band_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
+    ):
+        return None
+    changed = float(cut_graph.area[band_labels != labels].sum() / cut_graph.area.sum())
+    note = None
+    if not recount.called or changed > 0.05:
+        note = (
+            f"the trouser legs' ends were found on the mesh's ring seams (each leg ends in "
+            f"a {' below a '.join(recount.bands)}; {100 * changed:.0f} % of the garment relabelled)"
+        )
+    return recount.prob, band_labels, note
+
+
 def garment_type_weights(card: dict, graph, category_prob) -> np.ndarray:
     """Probability of each of the card's ``categories``: the network's garment-type head,
     with the types the boundary-loop count rules out set to zero."""
@@ -510,6 +540,10 @@ def segment_garment(
             )
     if refine:
         recount = recount_gores(prob, labels, card["classes"], geometry, cut_graph, allowed, template, cut)
+        if recount is not None:
+            prob, labels, note = recount
+            notes += [note] if note else []
+        recount = recount_bands(prob, labels, card["classes"], geometry, cut_graph, allowed, cut)
         if recount is not None:
             prob, labels, note = recount
             notes += [note] if note else []

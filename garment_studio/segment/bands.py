@@ -1,0 +1,240 @@
+"""Trouser legs' cuffs and flares found on the mesh's ring seams.
+
+A GarmentCode trouser leg may end in a cuff (a straight band, ``pants_cuff_*``), a
+flared cuff (``pants_cuff_skirt_*``) or a cuff and a flare below it.  Where the
+bands start and whether they are there at all changes from design to design, and a
+network that has not seen a design labels its leg ends with the proportions of the
+others: leave-one-design-out, pants_4001_001's knee-length legs ran on through its
+cuffs and most of its flares (50 % of the faces right).  A simulated garment is
+meshed panel by panel, so a seam around a leg shows as a seam line
+(mesh.topology.seam_line_edges) running all the way round at one surface distance
+from the hem, unless it is gathered (about half of the corpus's ring seams are).
+This module finds those rings on each leg and hands the graph cut a data term in
+which the faces between the hem and the first ring are the lowest band, those up to
+the second ring the cuff above it, and the rest the leg; front and back stay the
+network's (the graph cut moves that boundary onto the side seams).  segment.infer
+takes it where the labels already have exactly those bands, or where the recount's
+boundaries follow the seam lines clearly better: a band the labels have beyond the
+rings found may sit on a gathered seam (pants_2001_001's cuffs above its flares).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# A ring seam: a peak of the seam-line length over the surface distance from the hem
+# (bins of BIN of the garment's scale, smoothed over SMOOTH bins, summed over
+# +-WINDOW bins) holding at least this share of the leg's girth there (both counted
+# across the leg, see ring_seams).  Corpus trousers, true labels: 4 of the 8 true ring
+# seams show, at 0.31-0.85 of the girth (the others, gathered, zig-zag off the seam
+# lines), no other peak above 0.1; on the copies subdivided into 4x the faces, whose
+# every old edge is a straight chain, true rings 0.43-0.91 and others up to 0.22.
+RING_SHARE = 0.26
+BIN = 0.005
+SMOOTH = 1.5
+WINDOW = 3
+# A leg's lowest band is a flare where its hem is this many times the girth at its
+# top seam (mean over the legs).  Corpus trousers whose rings show: pants_1002_001's
+# flares 1.98, pants_2004_001's cuffs 1.12; pants_4001_001's cuff and flare, whose
+# seam between does not show, 1.56 (a flare, the larger part); pants_2001_001's short
+# flares below long cuffs whose top seam does not show 1.28 (a cuff, wrongly: the
+# labels have a flare there, so segment.infer takes that recount only on seam
+# evidence, which it lacks).
+FLARE_RATIO = 1.4
+# Weight of the ring-distance class in the data term (the rest is spread over the
+# leg's classes); the graph cut then moves the boundaries onto the seam lines.
+BAND_CONFIDENCE = 0.9
+# A leg's hem: a boundary loop holding at least MINOR_LOOP of the mesh's boundary
+# length (no small hole), that the leg runs along HEM_SHARE of and the other leg not at all.
+MINOR_LOOP = 0.02
+HEM_SHARE = 0.75
+SIDES = ("left", "right")
+
+
+def leg_classes(side: str) -> dict[str, tuple[str, str]]:
+    """The canonical (front, back) classes of one trouser leg's leg, cuff and flare."""
+    return {
+        "leg": (f"pants_front_{side}", f"pants_back_{side}"),
+        "cuff": (f"pants_cuff_{side}_front", f"pants_cuff_{side}_back"),
+        "flare": (f"pants_cuff_skirt_{side}_front", f"pants_cuff_skirt_{side}_back"),
+    }
+
+
+@dataclass(frozen=True)
+class BandRecount:
+    """What :func:`band_data_term` found."""
+
+    prob: np.ndarray  # (m, C) the data term, the legs' bands recounted
+    bands: tuple  # the bands of each leg from the hem up: ("flare",), ("cuff",) or ("flare", "cuff")
+    called: bool  # whether the labels already have these bands on every leg (and maybe more)
+    region: np.ndarray  # (m,) bool, the legs recounted
+
+
+def _boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(face, loop, length)`` of every mesh boundary edge: the face it belongs to, which
+    boundary loop (connected chain of boundary edges) it is on, and its length."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    from garment_studio.mesh.topology import edge_topology
+
+    topo = edge_topology(faces)
+    boundary = np.flatnonzero(topo.boundary)
+    face_of = np.full(len(topo.edges), -1, dtype=np.int64)
+    for k in range(3):
+        e = topo.face_edges[:, k]
+        on = topo.boundary[e]
+        face_of[e[on]] = np.flatnonzero(on)
+    ends = topo.edges[boundary]
+    n = len(vertices)
+    _, vertex_loop = connected_components(
+        sp.coo_matrix((np.ones(len(boundary)), (ends[:, 0], ends[:, 1])), shape=(n, n)), directed=False
+    )
+    length = np.linalg.norm(vertices[ends[:, 0]] - vertices[ends[:, 1]], axis=1)
+    return face_of[boundary], vertex_loop[ends[:, 0]], length
+
+
+def _hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Faces of ``region`` on its hem: the boundary loop (of at least MINOR_LOOP of the
+    boundary's length, not touched by ``other``) that it runs along HEM_SHARE or more of."""
+    edge_face, edge_loop, length = boundary
+    n_loops = int(edge_loop.max()) + 1 if len(edge_loop) else 0
+    total = np.bincount(edge_loop, weights=length, minlength=n_loops)
+    share = np.bincount(edge_loop, weights=length * region[edge_face], minlength=n_loops) / np.maximum(total, 1e-300)
+    share[total < MINOR_LOOP * length.sum()] = 0.0
+    share[np.bincount(edge_loop, weights=other[edge_face], minlength=n_loops) > 0] = 0.0
+    if not n_loops or share.max() < HEM_SHARE:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(edge_face[(edge_loop == int(np.argmax(share))) & region[edge_face]])
+
+
+def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
+    """Distances from the hem (sorted) of the ring seams below ``limit``, the girth at
+    each, and the girth just above the hem (for the flare test).
+
+    A face pair counts with its shared edge's length times the share of the step
+    between the two faces' centroids that climbs the distance: an edge across the leg
+    fully, a seam running up the leg (the side seams) hardly at all.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    n_bins = int(np.ceil(limit / BIN)) + 1
+    a, b = pairs[:, 0], pairs[:, 1]
+    inside = region[a] & region[b] & np.isfinite(dist[a]) & np.isfinite(dist[b])
+    lo, hi = np.minimum(dist[a], dist[b]), np.maximum(dist[a], dist[b])
+    climb = np.zeros(len(pairs))
+    step = np.linalg.norm(centroids[a[inside]] - centroids[b[inside]], axis=1)
+    climb[inside] = (hi[inside] - lo[inside]) / np.maximum(step, 1e-12)
+    across = pair_length * np.clip(climb, 0.0, 1.0)
+    mid = 0.5 * (lo + hi)
+    line = inside & on_line & (mid < limit)
+    hist = np.bincount((mid[line] / BIN).astype(np.int64), weights=across[line], minlength=n_bins)[:n_bins]
+    # Girth at each bin centre: the pairs the distance level set crosses.
+    steps = np.zeros(n_bins + 1)
+    first = np.clip(np.ceil(lo[inside] / BIN - 0.5), 0, n_bins).astype(np.int64)
+    last = np.clip(np.ceil(hi[inside] / BIN - 0.5), 0, n_bins).astype(np.int64)
+    np.add.at(steps, first, across[inside])
+    np.add.at(steps, last, -across[inside])
+    girth = np.cumsum(steps)[:n_bins]
+    smooth = gaussian_filter1d(hist, SMOOTH, mode="constant")
+    peaks = np.flatnonzero((smooth >= np.r_[0.0, smooth[:-1]]) & (smooth > np.r_[smooth[1:], 0.0]))
+    mass = np.array([hist[max(0, p - WINDOW) : p + WINDOW + 1].sum() for p in peaks])
+    share = mass / np.maximum(girth[peaks], 1e-300)
+    # Of two peaks whose windows overlap the stronger is the ring.
+    kept: list[int] = []
+    for k in np.argsort(-share):
+        if share[k] >= RING_SHARE and all(abs(peaks[k] - peaks[j]) > 2 * WINDOW for j in kept):
+            kept.append(int(k))
+    kept.sort(key=lambda k: peaks[k])
+    rings = np.array([(peaks[k] + 0.5) * BIN for k in kept])
+    return rings, girth[peaks[kept]] if kept else np.zeros(0), float(girth[min(WINDOW, n_bins - 1)])
+
+
+def band_data_term(prob, labels, classes, garment, graph, allowed=None):
+    """The data term with the trouser legs' bands recounted from the ring seams, or None.
+
+    ``prob`` (m, C) face probabilities, ``labels`` (m,) the cut's labels (class
+    indices into ``classes``), ``garment`` the mesh they label, ``graph`` the cut's
+    face pairs (with ``pair_continuation``), ``allowed`` the classes the labels may
+    use (a template's).  None unless the labels have both trouser legs, the mesh
+    shows seam lines, both legs show one ring seam below the crotch or both two, and
+    ``classes`` and ``allowed`` hold their bands.  With one ring the band below it
+    is a flare or a cuff by the legs' mean flare (FLARE_RATIO); with two, a flare
+    below a cuff.  Above the top ring the leg's faces are the leg's.
+    """
+    from garment_studio.mesh.topology import seam_line_edges
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import region_distances
+
+    if graph.pair_continuation is None:
+        return None
+    index = {c: i for i, c in enumerate(classes)}
+    sides = {s: {k: [index.get(c, -1) for c in v] for k, v in leg_classes(s).items()} for s in SIDES}
+    if any(i < 0 for s in sides.values() for i in s["leg"]):
+        return None
+    leg_of = {s: np.isin(labels, [i for v in sides[s].values() for i in v if i >= 0]) for s in SIDES}
+    if not all(region.any() for region in leg_of.values()):
+        return None
+    on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+    if not on_line.any():
+        return None
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    boundary = _boundary_edges(V, garment.faces)
+    pairs = graph.pairs
+    a, b = pairs[:, 0], pairs[:, 1]
+    legs = {}
+    for side, other in zip(SIDES, SIDES[::-1], strict=True):
+        region = leg_of[side]
+        hem = _hem_faces(boundary, region, leg_of[other])
+        if not len(hem):
+            return None
+        dist = np.full(len(labels), np.inf)
+        rows, from_hem = region_distances(centroids, region, pairs, [hem])
+        dist[rows] = from_hem[0]
+        # Up to the crotch: the nearest face (the hem reaches) touching the other leg.
+        touch = (region[a] & leg_of[other][b]) | (region[b] & leg_of[other][a])
+        near = dist[np.where(region[a[touch]], a[touch], b[touch])]
+        reach = dist[np.isfinite(dist)]
+        limit = float(near[np.isfinite(near)].min()) if np.isfinite(near).any() else float(reach.max())
+        legs[side] = (region, dist, *ring_seams(dist, centroids, region, pairs, graph.pair_length, on_line, limit))
+    # The legs are cut alike: both must show one ring, or both two.
+    counts = {len(leg[2]) for leg in legs.values()}
+    if len(counts) != 1 or not 1 <= next(iter(counts)) <= 2:
+        return None
+    if counts == {2}:
+        bands = ("flare", "cuff")
+    else:
+        flare = np.mean([hem_girth / girths[0] for _, _, _, girths, hem_girth in legs.values()])
+        bands = ("flare",) if flare >= FLARE_RATIO else ("cuff",)
+    allowed = set(range(len(classes)) if allowed is None else np.asarray(allowed).tolist())
+    if not all(0 <= i and i in allowed for s in sides.values() for name in bands for i in s[name]):
+        return None
+    out = np.array(prob, dtype=np.float64, copy=True)
+    called, recounted = True, np.zeros(len(labels), dtype=bool)
+    for side, (region, dist, rings, _, _) in legs.items():
+        rows = np.flatnonzero(region)
+        leg = sides[side]
+        fronts = [v[0] for v in leg.values() if v[0] >= 0]
+        backs = [v[1] for v in leg.values() if v[1] >= 0]
+        front = out[np.ix_(rows, fronts)].sum(axis=1)
+        back = out[np.ix_(rows, backs)].sum(axis=1)
+        front_share = np.where(front + back > 0, front / np.maximum(front + back, 1e-300), 0.5)
+        # Each face's part of the leg: a band, or the leg itself past the top ring.  All
+        # the leg's probability goes there, mostly (a cuff the rings do not show goes).
+        target = np.array([*bands, "leg"])[np.searchsorted(rings, dist[rows])]
+        names = ["leg", *bands]
+        share = np.full((len(rows), 2 * len(names)), (1.0 - BAND_CONFIDENCE) / (2 * len(names)))
+        for k, name in enumerate(names):
+            here = target == name
+            share[here, 2 * k] += BAND_CONFIDENCE * front_share[here]
+            share[here, 2 * k + 1] += BAND_CONFIDENCE * (1.0 - front_share[here])
+        out[np.ix_(rows, fronts + backs)] = 0.0
+        out[np.ix_(rows, [i for name in names for i in leg[name]])] = (front + back)[:, None] * share
+        # The labels already have exactly these bands on this leg.
+        had = {name for name in ("cuff", "flare") if np.isin(labels[rows], [i for i in leg[name] if i >= 0]).any()}
+        called &= had == set(bands)
+        recounted |= region
+    return BandRecount(out, bands, called, recounted)

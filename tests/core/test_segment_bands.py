@@ -1,0 +1,125 @@
+"""Trouser legs' cuffs and flares found on the mesh's ring seams (segment.bands)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+from garment_studio.pattern.labels import canonical_labels
+from garment_studio.segment.bands import SIDES, band_data_term, leg_classes
+from garment_studio.segment.features import face_pairs
+from garment_studio.segment.graphcut import refine
+from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.train import class_labels
+
+pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+CLASSES = canonical_labels()
+INDEX = {c: i for i, c in enumerate(CLASSES)}
+
+
+def _one_hot(labels: np.ndarray) -> np.ndarray:
+    prob = np.full((len(labels), len(CLASSES)), 1e-3)
+    prob[np.arange(len(labels)), labels] = 1.0
+    return prob / prob.sum(axis=1, keepdims=True)
+
+
+def _bands_of(truth: np.ndarray) -> set[str]:
+    present = set(np.unique(truth).tolist())
+    return {
+        name
+        for side in SIDES
+        for name, (front, back) in leg_classes(side).items()
+        if name != "leg" and {INDEX[front], INDEX[back]} & present
+    }
+
+
+def _legs_only(truth: np.ndarray) -> np.ndarray:
+    """``truth`` with every cuff and flare labelled as the leg above it (front to front)."""
+    out = truth.copy()
+    for side in SIDES:
+        names = leg_classes(side)
+        for band in ("cuff", "flare"):
+            for k in (0, 1):
+                out[truth == INDEX[names[band][k]]] = INDEX[names["leg"][k]]
+    return out
+
+
+@pytest.fixture(scope="module")
+def one_band_trousers():
+    """Corpus trousers whose legs end in cuffs only or flares only: (garment, truth, band)."""
+    found = []
+    for item in iter_corpus():
+        if item.category != "pants":
+            continue
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        bands = _bands_of(truth)
+        if len(bands) == 1:
+            found.append((garment, truth, bands.pop()))
+    if not found:
+        pytest.skip("no trousers with one kind of leg end in the corpus")
+    return found
+
+
+def test_leg_ends_are_found_on_the_ring_seams(one_band_trousers):
+    """Legs labelled down to the hem (a network that never saw the design's cuffs) get
+    their cuffs or flares back: the kind from the legs' flare, the boundaries from the
+    ring seams."""
+    recounted = 0
+    for garment, truth, band in one_band_trousers:
+        graph = face_pairs(garment)
+        legs_only = _legs_only(truth)
+        recount = band_data_term(_one_hot(legs_only), legs_only, CLASSES, garment, graph)
+        if recount is None:
+            continue  # its ring seams do not show as seam lines (gathered)
+        recounted += 1
+        assert recount.bands == (band,) and not recount.called
+        labels = refine(
+            recount.prob, graph, rings=NETWORK_ZONE_RINGS, allowed=np.unique(truth), zone_weight=NETWORK_ZONE_WEIGHT
+        )
+        ends = truth != legs_only
+        assert np.mean(labels[ends] == truth[ends]) > 0.95  # 0.98-0.99; 0 without the recount
+        assert np.mean(labels == truth) > 0.99
+    assert recounted  # pants_1002_001 (flares) and pants_2004_001 (cuffs)
+
+
+def test_legs_must_agree_and_the_mesh_must_show_seam_lines(one_band_trousers):
+    garment, truth, _ = one_band_trousers[0]
+    graph = face_pairs(garment)
+    legs_only = _legs_only(truth)
+    prob = _one_hot(legs_only)
+    assert band_data_term(prob, legs_only, CLASSES, garment, graph) is not None
+    assert band_data_term(prob, legs_only, CLASSES, garment, replace(graph, pair_continuation=None)) is None
+    # No seam line on the right leg: one leg shows a ring and the other none.
+    right = np.isin(truth, [INDEX[c] for names in leg_classes("right").values() for c in names])
+    on_right = right[graph.pairs[:, 0]] | right[graph.pairs[:, 1]]
+    no_lines = replace(graph, pair_continuation=np.where(on_right, np.pi, graph.pair_continuation))
+    assert band_data_term(prob, legs_only, CLASSES, garment, no_lines) is None
+    # One leg only (the other labelled something else): no second leg to agree.
+    one_leg = np.where(right, INDEX["waistband_front"], legs_only)
+    assert band_data_term(_one_hot(one_leg), one_leg, CLASSES, garment, graph) is None
+    # A template without the legs' ends: nothing to recount them into.
+    assert band_data_term(prob, legs_only, CLASSES, garment, graph, np.unique(legs_only)) is None
+
+
+def test_true_labels_are_kept():
+    """A labelling that is right is not overruled, also where a ring seam does not show
+    (pants_2001_001's gathered cuff tops, pants_4001_001's cuff-to-flare seams)."""
+    from garment_studio.segment.infer import recount_bands
+
+    def cut(prob, allowed):
+        return refine(prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT)
+
+    kept = 0
+    for item in iter_corpus(category="pants"):
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        graph = face_pairs(garment)
+        recount = recount_bands(_one_hot(truth), truth, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+        if recount is not None:
+            kept += 1
+            assert np.mean(recount[1] == truth) > 0.99, item.name  # 0.998-0.999
+    assert kept  # the trousers whose ring seams all show are refined, not relabelled
