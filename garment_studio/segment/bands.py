@@ -68,7 +68,7 @@ class BandRecount:
 
     prob: np.ndarray  # (m, C) the data term, the legs' bands recounted
     bands: tuple  # the bands of each leg from the hem up: ("flare",), ("cuff",) or ("flare", "cuff")
-    called: bool  # whether the labels already have these bands on every leg (and maybe more)
+    called: bool  # whether the labels already have exactly these bands on every leg
     region: np.ndarray  # (m,) bool, the legs recounted
 
 

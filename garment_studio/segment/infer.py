@@ -12,7 +12,9 @@ network's garment-type head weighs the rest (an unsure head mixes the types'
 classes, see :func:`restrict`), and after the graph cut another type with the
 same loop count replaces the head's choice where the mesh's own seam lines fit
 its panels clearly better (see SEAM_EVIDENCE_PRECISION).  A gored skirt's gores
-are then counted and numbered on the seam lines (see segment.gores).
+are then counted and numbered on the seam lines (see segment.gores), and trouser
+legs' cuffs and flares placed between the rings the seams make round the legs
+(see segment.bands).
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ LOW_CONFIDENCE = 0.6
 #     91.4 -> 92.7 %; no garment lost a panel, and `garment-studio run` on all 28
 #     corpus garments cut as many pieces as before)
 # Session 16, type detected, test split (shipped model) / 19 held-out garments (session
-# 13's leave-one-design-out fold models), with segment.gores.SEAM_PEAK_SHARE 0.12:
+# 13's leave-one-design-out fold models), with segment.gores.SEAM_PEAK_SHARE_GORED:
 #   16, 0.06, 12:                                       84.42 / 81.91 %
 #   16, 0.03, 12:                                       85.67 / 82.36 %
 #     (pants_2003_001's back waistband snaps to its seam, 91.9 -> 99.9 %, skirt_1003_001
