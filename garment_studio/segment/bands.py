@@ -120,7 +120,7 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
     """
     from scipy.ndimage import gaussian_filter1d
 
-    n_bins = int(np.ceil(limit / BIN)) + 1
+    n_bins = max(1, int(np.floor(limit / BIN - 0.5)) + 1)  # bins whose centre lies below limit
     a, b = pairs[:, 0], pairs[:, 1]
     inside = region[a] & region[b] & np.isfinite(dist[a]) & np.isfinite(dist[b])
     lo, hi = np.minimum(dist[a], dist[b]), np.maximum(dist[a], dist[b])
@@ -142,10 +142,14 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
     peaks = np.flatnonzero((smooth >= np.r_[0.0, smooth[:-1]]) & (smooth > np.r_[smooth[1:], 0.0]))
     mass = np.array([hist[max(0, p - WINDOW) : p + WINDOW + 1].sum() for p in peaks])
     share = mass / np.maximum(girth[peaks], 1e-300)
-    # Of two peaks whose windows overlap the stronger is the ring.
+    # A ring lies above the bins the hem's girth is read from, where the leg has a
+    # girth (not in a sliver the level sets barely cross); of two peaks whose windows
+    # overlap the stronger is the ring.
+    positive = girth[girth > 0]
+    usable = (peaks > WINDOW) & (girth[peaks] >= 0.25 * (np.median(positive) if len(positive) else np.inf))
     kept: list[int] = []
     for k in np.argsort(-share):
-        if share[k] >= RING_SHARE and all(abs(peaks[k] - peaks[j]) > 2 * WINDOW for j in kept):
+        if usable[k] and share[k] >= RING_SHARE and all(abs(peaks[k] - peaks[j]) > 2 * WINDOW for j in kept):
             kept.append(int(k))
     kept.sort(key=lambda k: peaks[k])
     rings = np.array([(peaks[k] + 0.5) * BIN for k in kept])
@@ -210,7 +214,7 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         flare = np.mean([hem_girth / girths[0] for _, _, _, girths, hem_girth in legs.values()])
         bands = ("flare",) if flare >= FLARE_RATIO else ("cuff",)
     allowed = set(range(len(classes)) if allowed is None else np.asarray(allowed).tolist())
-    if not all(0 <= i and i in allowed for s in sides.values() for name in bands for i in s[name]):
+    if not all(i in allowed for s in sides.values() for name in bands for i in s[name]):
         return None
     out = np.array(prob, dtype=np.float64, copy=True)
     called, recounted = True, np.zeros(len(labels), dtype=bool)

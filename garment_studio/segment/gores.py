@@ -39,9 +39,10 @@ MIN_GORES = 3
 # bar took the subdivided copy of dress_1001_001 for 9 gores (70.6 -> 31.8 %).
 SEAM_PEAK_SHARE = 0.2
 # ... where the labels already call the skirt gored.  A seam the labels leave half
-# outside the skirt shows less: dress_2001_003's at -103 degrees holds 0.20-0.27 of the
-# strongest with a fold model (at 0.2 it found 9 gores of 10 with the graph cut's zone
-# weight at 0.03, 80.1 -> 69.8 %); 0.12 lies between 0.05 and 0.26 on a log scale.
+# outside the skirt shows less: dress_2001_003's at -103 degrees, with a fold model,
+# holds 0.27 of the strongest after a graph cut with segment.infer's zone weight at
+# 0.06 and just under 0.20 at 0.03 (9 gores of 10 found, 80.1 -> 69.8 %); 0.12 lies
+# between the stray peaks' 0.05 and such a seam's 0.2-0.27 on a log scale.
 SEAM_PEAK_SHARE_GORED = 0.12
 # ... and at least this much seam-line length per unit of the skirt's height (a seam
 # running the whole height with no gaps has 1).

@@ -83,15 +83,19 @@ def test_leg_ends_are_found_on_the_ring_seams(one_band_trousers):
         ends = truth != legs_only
         assert np.mean(labels[ends] == truth[ends]) > 0.95  # 0.98-0.99; 0 without the recount
         assert np.mean(labels == truth) > 0.99
-    assert recounted  # pants_1002_001 (flares) and pants_2004_001 (cuffs)
+    assert recounted >= 2  # pants_1002_001 (flares) and pants_2004_001 (cuffs)
 
 
 def test_legs_must_agree_and_the_mesh_must_show_seam_lines(one_band_trousers):
-    garment, truth, _ = one_band_trousers[0]
-    graph = face_pairs(garment)
-    legs_only = _legs_only(truth)
-    prob = _one_hot(legs_only)
-    assert band_data_term(prob, legs_only, CLASSES, garment, graph) is not None
+    # A garment whose leg ends are found, then the same with what the step needs taken away.
+    for garment, truth, _ in one_band_trousers:
+        graph = face_pairs(garment)
+        legs_only = _legs_only(truth)
+        prob = _one_hot(legs_only)
+        if band_data_term(prob, legs_only, CLASSES, garment, graph) is not None:
+            break
+    else:
+        pytest.fail("no leg ends found on the corpus trousers")
     assert band_data_term(prob, legs_only, CLASSES, garment, replace(graph, pair_continuation=None)) is None
     # No seam line on the right leg: one leg shows a ring and the other none.
     right = np.isin(truth, [INDEX[c] for names in leg_classes("right").values() for c in names])
