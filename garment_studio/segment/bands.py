@@ -81,19 +81,15 @@ def _boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     from garment_studio.mesh.topology import edge_topology
 
     topo = edge_topology(faces)
-    boundary = np.flatnonzero(topo.boundary)
-    face_of = np.full(len(topo.edges), -1, dtype=np.int64)
-    for k in range(3):
-        e = topo.face_edges[:, k]
-        on = topo.boundary[e]
-        face_of[e[on]] = np.flatnonzero(on)
-    ends = topo.edges[boundary]
+    face_edge = topo.face_edges.reshape(-1)
+    on = topo.boundary[face_edge]  # a boundary edge belongs to one face: it is listed once
+    ends = topo.edges[face_edge[on]]
     n = len(vertices)
     _, vertex_loop = connected_components(
-        sp.coo_matrix((np.ones(len(boundary)), (ends[:, 0], ends[:, 1])), shape=(n, n)), directed=False
+        sp.coo_matrix((np.ones(len(ends)), (ends[:, 0], ends[:, 1])), shape=(n, n)), directed=False
     )
     length = np.linalg.norm(vertices[ends[:, 0]] - vertices[ends[:, 1]], axis=1)
-    return face_of[boundary], vertex_loop[ends[:, 0]], length
+    return np.flatnonzero(on) // 3, vertex_loop[ends[:, 0]], length
 
 
 def _hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
@@ -111,8 +107,8 @@ def _hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
 
 
 def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
-    """Distances from the hem (sorted) of the ring seams below ``limit``, the girth at
-    each, and the girth just above the hem (for the flare test).
+    """Distances from the hem (sorted) of the ring seams below ``limit``, and the flare:
+    the girth just above the hem over the girth at the lowest ring (nan without one).
 
     A face pair counts with its shared edge's length times the share of the step
     between the two faces' centroids that climbs the distance: an edge across the leg
@@ -153,7 +149,8 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
             kept.append(int(k))
     kept.sort(key=lambda k: peaks[k])
     rings = np.array([(peaks[k] + 0.5) * BIN for k in kept])
-    return rings, girth[peaks[kept]] if kept else np.zeros(0), float(girth[min(WINDOW, n_bins - 1)])
+    flare = float(girth[min(WINDOW, n_bins - 1)] / girth[peaks[kept[0]]]) if kept else float("nan")
+    return rings, flare
 
 
 def band_data_term(prob, labels, classes, garment, graph, allowed=None):
@@ -211,14 +208,14 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     if counts == {2}:
         bands = ("flare", "cuff")
     else:
-        flare = np.mean([hem_girth / girths[0] for _, _, _, girths, hem_girth in legs.values()])
+        flare = np.mean([leg[3] for leg in legs.values()])
         bands = ("flare",) if flare >= FLARE_RATIO else ("cuff",)
     allowed = set(range(len(classes)) if allowed is None else np.asarray(allowed).tolist())
     if not all(i in allowed for s in sides.values() for name in bands for i in s[name]):
         return None
     out = np.array(prob, dtype=np.float64, copy=True)
     called, recounted = True, np.zeros(len(labels), dtype=bool)
-    for side, (region, dist, rings, _, _) in legs.items():
+    for side, (region, dist, rings, _) in legs.items():
         rows = np.flatnonzero(region)
         leg = sides[side]
         fronts = [v[0] for v in leg.values() if v[0] >= 0]
