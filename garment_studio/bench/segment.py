@@ -53,12 +53,28 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def panel_graph(labels: np.ndarray, pairs: np.ndarray) -> tuple[frozenset, frozenset]:
-    """(panels, touching panel pairs) of a labelling."""
+def panel_graph(labels: np.ndarray, pairs: np.ndarray, pair_length=None, min_length: float = 0.0):
+    """(panels, touching panel pairs) of a labelling: frozensets.
+
+    With ``pair_length`` (the shared edges' lengths), two panels touch where their
+    shared boundary is at least ``min_length`` long: the patch stitching graph's
+    seams, as pattern.psg counts them (runs shorter than SHORT_RUN of the garment's
+    diagonal are noise at a junction, not seams).
+    """
     a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
     cut = a != b
-    edges = frozenset(map(tuple, np.unique(np.sort(np.stack([a[cut], b[cut]], 1), axis=1), axis=0).tolist()))
-    return frozenset(np.unique(labels).tolist()), edges
+    ends, where = np.unique(np.sort(np.stack([a[cut], b[cut]], 1), axis=1), axis=0, return_inverse=True)
+    if pair_length is not None:
+        ends = ends[np.bincount(where.reshape(-1), weights=pair_length[cut], minlength=len(ends)) >= min_length]
+    return frozenset(np.unique(labels).tolist()), frozenset(map(tuple, ends.tolist()))
+
+
+def seam_graph(labels: np.ndarray, graph, diagonal: float):
+    """:func:`panel_graph` whose seams are at least pattern.psg.SHORT_RUN of ``diagonal``
+    (the garment's, in the units of ``graph.pair_length``) long."""
+    from garment_studio.pattern.psg import SHORT_RUN
+
+    return panel_graph(labels, graph.pairs, graph.pair_length, SHORT_RUN * diagonal)
 
 
 def boundary_accuracy(pred: np.ndarray, truth: np.ndarray, graph) -> float:
@@ -95,7 +111,7 @@ def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
     garment type's template).
     """
     from garment_studio.mesh.garment import Garment
-    from garment_studio.segment.features import face_pairs
+    from garment_studio.segment.features import face_pairs, normalised_vertices
     from garment_studio.segment.infer import segment
 
     geometry = Garment(vertices=garment_truth.vertices, faces=garment_truth.faces, units=garment_truth.units)
@@ -111,6 +127,9 @@ def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
     if true_category is not None and true_category != result.category and true_category in card["category_classes"]:
         after_given, _ = run(category=true_category)
     graph = face_pairs(geometry)
+    diagonal = float(
+        np.linalg.norm(np.ptp(normalised_vertices(geometry)[0], axis=0))
+    )  # in the units of graph.pair_length
     return {
         "faces": geometry.n_faces,
         "category": result.category,
@@ -121,6 +140,7 @@ def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
         "boundary_after": boundary_accuracy(after, true_labels, graph),
         "followed_after": seam_followed(after, true_labels, graph),
         "structure": panel_graph(after, graph.pairs) == panel_graph(true_labels, graph.pairs),
+        "seams": seam_graph(after, graph, diagonal) == seam_graph(true_labels, graph, diagonal),
         "t_features": result.timings["features"],
         "t_network": result.timings["network"],
         "t_graphcut": result.timings["graphcut"],
@@ -132,14 +152,15 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
         f"### {title}",
         "",
         "| garment | category | detected | faces | acc before % | acc after % | acc after, type given % "
-        "| boundary % (after) | seam followed % (after) | structure |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| boundary % (after) | seam followed % (after) | structure | seams |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
     ]
     for r in rows:
         out.append(
             f"| {r['name']} | {r['true_category']} | {r['category']} | {r['faces']} | {100 * r['before']:.2f} | "
             f"{100 * r['after']:.2f} | {100 * r['after_given']:.2f} | {100 * r['boundary_after']:.1f} | "
-            f"{100 * r['followed_after']:.1f} | {'same' if r['structure'] else 'differs'} |"
+            f"{100 * r['followed_after']:.1f} | {'same' if r['structure'] else 'differs'} | "
+            f"{'same' if r['seams'] else 'differs'} |"
         )
     out.append("")
     out += _summary(rows)
@@ -149,8 +170,8 @@ def _rows_table(rows: list[dict], title: str) -> list[str]:
 def _summary(rows: list[dict]) -> list[str]:
     out = [
         "| category | garments | mean acc before % | mean acc after % | mean acc after, type given % "
-        "| boundary before % | boundary after % | seam followed after % | structure same |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| boundary before % | boundary after % | seam followed after % | structure same | seams same |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     cats = sorted({r["true_category"] for r in rows})
     for cat in [*cats, "all"]:
@@ -161,7 +182,8 @@ def _summary(rows: list[dict]) -> list[str]:
             f"| {cat} | {len(sel)} | {100 * np.mean([r['before'] for r in sel]):.2f} | {100 * np.mean([r['after'] for r in sel]):.2f} | "
             f"{100 * np.mean([r['after_given'] for r in sel]):.2f} | "
             f"{100 * np.mean([r['boundary_before'] for r in sel]):.1f} | {100 * np.mean([r['boundary_after'] for r in sel]):.1f} | "
-            f"{100 * np.mean([r['followed_after'] for r in sel]):.1f} | {sum(r['structure'] for r in sel)}/{len(sel)} |"
+            f"{100 * np.mean([r['followed_after'] for r in sel]):.1f} | {sum(r['structure'] for r in sel)}/{len(sel)} | "
+            f"{sum(r['seams'] for r in sel)}/{len(sel)} |"
         )
     out.append("")
     return out
@@ -249,7 +271,9 @@ def run(args) -> int:
         "Inputs are geometry only.  Accuracy = mean over garments of the share of faces labelled right (eq. 18);",
         "boundary = share of true seam length within one face ring of a predicted boundary; seam followed = share of",
         "true seam length that a predicted boundary runs along exactly (the same mesh edges); structure = the predicted",
-        "panel graph (panels and which panels touch) equals the true one.  The garment type is detected (no template);",
+        "panel graph (panels and which panels touch) equals the true one; seams = the same, counting only panels that share",
+        "at least 1 % of the garment's diagonal of boundary (the patch stitching graph's seams: a touch at a junction is none).",
+        "The garment type is detected (no template);",
         "'type given' restricts the classes to the true garment type instead (as when the user picks the template).",
         "The network's output is averaged over the garment and its mirror image (as `garment-studio segment` does), except for the classes whose mirror image no training garment showed.",
         "",

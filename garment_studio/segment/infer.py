@@ -14,7 +14,8 @@ same loop count replaces the head's choice where the mesh's own seam lines fit
 its panels clearly better (see SEAM_EVIDENCE_PRECISION).  A gored skirt's gores
 are then counted and numbered on the seam lines (see segment.gores), and trouser
 legs' cuffs and flares placed between the rings the seams make round the legs
-(see segment.bands).
+(see segment.bands), and a band's front half without its back half (or the
+reverse) dropped or completed (see segment.halves).
 """
 
 from __future__ import annotations
@@ -449,8 +450,9 @@ def segment_garment(
         Average the network over the garment and its mirror image (twice the
         network time; see :func:`network_probabilities`).
     """
-    from garment_studio.segment.features import face_graph_features, face_pairs
+    from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.graphcut import refine as graph_cut
+    from garment_studio.segment.halves import pair_halves
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -549,6 +551,9 @@ def segment_garment(
         if recount is not None:
             prob, labels, note = recount
             notes += [note] if note else []
+        centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
+        prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
+        notes += half_notes
     timings["graphcut"] = time.perf_counter() - t
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:

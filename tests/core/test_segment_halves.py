@@ -1,0 +1,114 @@
+"""A band's lone front or back half is dropped or completed (segment.halves)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+from garment_studio.pattern.labels import canonical_labels
+from garment_studio.segment.bands import _boundary_edges, _hem_faces
+from garment_studio.segment.features import face_pairs, normalised_vertices
+from garment_studio.segment.gores import region_distances
+from garment_studio.segment.graphcut import refine
+from garment_studio.segment.halves import lone_halves, mirror_faces, pair_halves
+from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.train import class_labels
+
+CLASSES = canonical_labels()
+INDEX = {c: i for i, c in enumerate(CLASSES)}
+needs_corpus = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+
+
+def test_lone_halves_are_band_halves_without_their_partner():
+    classes = [
+        "torso_front_left",
+        "waistband_back",
+        "waistband_front",
+        "sleeve_cuff_left_back",
+        "sleeve_cuff_left_front",
+    ]
+    everything = np.arange(len(classes))
+    labels = np.array([0, 0, 1, 1, 1, 3])
+    assert lone_halves(labels, classes, everything) == [(1, 2), (3, 4)]  # the largest first
+    assert lone_halves(np.array([0, 1, 2, 3, 4]), classes, everything) == []
+    # A main panel alone is not a band's half; a partner the labels may not use is not missing.
+    assert lone_halves(np.array([0, 0]), classes, everything) == []
+    assert lone_halves(labels, classes, [0, 1, 3]) == []
+
+
+def test_mirror_faces_reflect_through_the_front_back_mid_plane():
+    centroids = np.array([[0.0, 1.0, 0.3], [0.0, 1.0, -0.1], [0.0, 0.0, -0.1], [0.5, 1.0, -0.1]])
+    # z from -0.1 to 0.3: the mid-plane is z = 0.1, so (0, 1, 0.3) reflects onto (0, 1, -0.1).
+    assert mirror_faces(centroids, np.array([True, False, False, False])).tolist() == [False, True, False, False]
+
+
+def _cut(graph):
+    return lambda prob, allowed: refine(
+        prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT
+    )
+
+
+def _one_hot(labels: np.ndarray) -> np.ndarray:
+    prob = np.full((len(labels), len(CLASSES)), 1e-3)
+    prob[np.arange(len(labels)), labels] = 1.0
+    return prob / prob.sum(axis=1, keepdims=True)
+
+
+def _first(category: str, has, lacks=()):
+    """The first corpus garment of ``category`` whose true labels have ``has`` and lack ``lacks``."""
+    for item in iter_corpus():
+        if item.category != category:
+            continue
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        present = {CLASSES[i] for i in np.unique(truth)}
+        if set(has) <= present and not set(lacks) & present:
+            return garment, truth
+    pytest.skip(f"no {category} with {has} and without {lacks} in the corpus")
+
+
+@needs_corpus
+def test_a_lost_front_waistband_comes_back_on_the_seam_lines():
+    """Trousers whose front waistband went to the trouser fronts (as a network unsure of it
+    leaves it) get it back: the back waistband's mirror image, snapped onto the seams."""
+    garment, truth = _first("pants", ["waistband_front", "waistband_back"])
+    graph = face_pairs(garment)
+    front = truth == INDEX["waistband_front"]
+    lost = truth.copy()
+    a, b = graph.pairs.T
+    below = np.r_[truth[b[front[a] & ~front[b]]], truth[a[front[b] & ~front[a]]]]
+    lost[front] = np.bincount(below[below != INDEX["waistband_back"]]).argmax()
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    _, labels, notes = pair_halves(
+        _one_hot(lost), lost, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
+    )
+    got = labels == INDEX["waistband_front"]
+    assert (got & front).sum() / (got | front).sum() > 0.9, notes
+    assert np.mean(labels == truth) > 0.995
+
+
+@needs_corpus
+def test_a_phantom_back_cuff_is_dropped():
+    """Sleeves without cuffs, given a back cuff at the hem of each (as the network gave
+    shirt_mean), come out as they were: no seam shows the front halves."""
+    garment, truth = _first("tshirt", ["sleeve_left_back", "sleeve_right_back"], lacks=["sleeve_cuff_left_front"])
+    graph = face_pairs(garment)
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    boundary = _boundary_edges(V, garment.faces)
+    phantom = truth.copy()
+    for side in ("left", "right"):
+        sleeve = np.isin(truth, [INDEX[f"sleeve_{side}_front"], INDEX[f"sleeve_{side}_back"]])
+        hem = _hem_faces(boundary, sleeve, np.zeros_like(sleeve))
+        assert len(hem), side
+        rows, dist = region_distances(centroids, sleeve, graph.pairs, [hem])
+        near_hem = rows[dist[0] < 0.25 * np.max(dist[0][np.isfinite(dist[0])])]
+        back = near_hem[truth[near_hem] == INDEX[f"sleeve_{side}_back"]]
+        phantom[back] = INDEX[f"sleeve_cuff_{side}_back"]
+    assert np.mean(phantom != truth) > 0.005
+    _, labels, notes = pair_halves(
+        _one_hot(phantom), phantom, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
+    )
+    assert len(notes) == 2 and all("dropped" in n for n in notes)
+    assert np.mean(labels == truth) > 0.998
