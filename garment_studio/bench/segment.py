@@ -57,9 +57,9 @@ def panel_graph(labels: np.ndarray, pairs: np.ndarray, pair_length=None, min_len
     """(panels, touching panel pairs) of a labelling: frozensets.
 
     With ``pair_length`` (the shared edges' lengths), two panels touch where their
-    shared boundary is at least ``min_length`` long: the patch stitching graph's
-    seams, as pattern.psg counts them (runs shorter than SHORT_RUN of the garment's
-    diagonal are noise at a junction, not seams).
+    shared boundary, all of it together, is at least ``min_length`` long: the patch
+    stitching graph's seams, near enough to pattern.psg's rule (which leaves out each
+    run shorter than SHORT_RUN of the garment's diagonal as noise at a junction).
     """
     a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
     cut = a != b

@@ -305,6 +305,22 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     return cols[one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)]
 
 
+def without_classes(prob: np.ndarray, drop, allowed) -> tuple[np.ndarray, np.ndarray]:
+    """``(prob, allowed)`` with the classes ``drop`` taken out: their columns zero and each
+    row renormalised; a row that held nothing else shares itself evenly over the
+    classes still allowed."""
+    allowed = np.asarray(allowed)
+    kept = allowed[~np.isin(allowed, drop)]
+    out = np.array(prob, dtype=np.float64, copy=True)
+    out[:, np.asarray(drop, dtype=np.int64)] = 0.0
+    total = out.sum(axis=1, keepdims=True)
+    empty = total[:, 0] <= 0
+    out /= np.where(total > 0, total, 1.0)
+    if empty.any() and len(kept):
+        out[np.ix_(np.flatnonzero(empty), kept)] = 1.0 / len(kept)
+    return out, kept
+
+
 def seam_line_fit(labels: np.ndarray, graph, faces: np.ndarray | None = None) -> tuple[float, float]:
     """How well a labelling's boundaries follow the mesh's own seam lines.
 

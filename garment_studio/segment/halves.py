@@ -1,15 +1,17 @@
-"""Bands cut in two halves: a front half without its back half (or the reverse) is dropped or completed.
+"""Bands cut in two halves: a front half without its back half (or the reverse) is completed, kept or dropped.
 
 A GarmentCode waistband, cuff, collar or godet comes as a front and a back piece
 (``waistband_front`` / ``waistband_back``, ``sleeve_cuff_left_front`` /
-``..._back``); no garment has one half alone.  A network that is unsure of a band
-still leaves one: shirt_mean's sleeves got back cuffs it does not have, and the
-godet dress dress_1001_001 lost its front waistband to the bodice and skirt while
-keeping the back one.  Such a lone half is dropped (its faces go to the panels
-around it) unless the mesh's seam lines show the missing half: the half's mirror
-image through the garment's front/back mid-plane, handed to the graph cut as the
-partner's, gives boundaries that follow the seam lines clearly better than
-dropping does (segment.infer.seam_evidence).
+``..._back``), and no corpus garment has one half alone (a one-piece collar or a
+front-only godet elsewhere would).  A network unsure of a band still leaves one:
+shirt_mean's sleeves got back cuffs it does not have, and the godet dress
+dress_1001_001 lost its front waistband to the bodice and skirt while keeping the
+back one.  The mesh's seam lines decide: the half's mirror image through the
+front/back mid-plane of the limb or body around it, handed to the graph cut as the
+missing half, is taken where the boundaries it adds run on seam lines; a half whose
+own boundary runs on seam lines is real and kept (flagged in the notes); any other
+lone half is dropped, its faces going to the panels around it.  On meshes without
+seam lines (scans, remeshes) a lone half is dropped.
 """
 
 from __future__ import annotations
@@ -25,25 +27,24 @@ BAND_CLASS = re.compile(r"(waistband|cuff|collar|insert)")
 # shares what is left as before).
 PARTNER_CONFIDENCE = 0.9
 # A lone half is completed where the boundary completing adds runs on seam lines
-# for at least this share of its length.
+# for at least this share of its length, and kept where its own boundary does.
 ADDED_ON_LINES = 0.5
+KEEP_ON_LINES = 0.5
 
 
 def partner_class(name: str) -> str | None:
-    """The other half's class name: front <-> back, or None."""
-    if "front" in name:
-        return name.replace("front", "back")
-    if "back" in name:
-        return name.replace("back", "front")
-    return None
+    """The other half's class name (the word ``front`` and ``back`` swapped), or None."""
+    words = name.split("_")
+    swapped = ["back" if w == "front" else "front" if w == "back" else w for w in words]
+    return "_".join(swapped) if swapped != words else None
 
 
 def lone_halves(labels: np.ndarray, classes, allowed) -> list[tuple[int, int]]:
-    """``(half, partner)`` class indices of the band halves present in ``labels``
-    whose partner, allowed, is absent; the largest half (by face count) first."""
+    """``(half, partner)`` class indices of the band halves present in ``labels`` whose
+    partner, allowed (``allowed``: class indices), is absent; the largest half first."""
     index = {c: i for i, c in enumerate(classes)}
     counts = np.bincount(labels, minlength=len(classes))
-    allowed = set(np.asarray(allowed).tolist())
+    allowed = set(np.asarray(allowed, dtype=np.int64).tolist())
     out = []
     for half in np.flatnonzero(counts):
         other = index.get(partner_class(classes[half]) or "", -1)
@@ -54,15 +55,21 @@ def lone_halves(labels: np.ndarray, classes, allowed) -> list[tuple[int, int]]:
 
 def mirror_faces(centroids: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(m,) bool: the faces nearest the mirror images of ``faces`` (bool) through the
-    front/back mid-plane (``centroids`` in the garment frame: z is the front axis)."""
+    front/back mid-plane of the garment around them (``centroids`` in the garment
+    frame: z is the front axis).  The plane lies midway between the front-most and
+    the back-most face over the same stretch of right and up: a trouser leg's or a
+    sleeve's own middle, not the whole garment's."""
     from scipy.spatial import cKDTree
 
-    z = centroids[:, 2]
+    out = np.zeros(len(centroids), dtype=bool)
+    if not faces.any():
+        return out
+    lo, hi = centroids[faces, :2].min(axis=0), centroids[faces, :2].max(axis=0)
+    around = np.all((centroids[:, :2] >= lo) & (centroids[:, :2] <= hi), axis=1)
+    z = centroids[around, 2]
     image = centroids[faces].copy()
     image[:, 2] = (z.min() + z.max()) - image[:, 2]
-    out = np.zeros(len(centroids), dtype=bool)
-    if len(image):
-        out[cKDTree(centroids).query(image)[1]] = True
+    out[cKDTree(centroids).query(image)[1]] = True
     return out
 
 
@@ -75,27 +82,42 @@ def _on_line_share(labels, other_labels, graph, on_line) -> float:
     return float(graph.pair_length[only & on_line].sum()) / length if length > 0 else 0.0
 
 
-def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
-    """``(prob, labels, notes)`` with every lone band half dropped or completed.
+def _completed(prob, faces, other):
+    """``prob`` with ``other`` given PARTNER_CONFIDENCE on ``faces``, the rest scaled to share what is left."""
+    out = prob.copy()
+    out[faces, other] = 0.0
+    rest = out[faces].sum(axis=1, keepdims=True)
+    out[faces] = np.where(rest > 0, out[faces] * (1.0 - PARTNER_CONFIDENCE) / np.where(rest > 0, rest, 1.0), 0.0)
+    out[faces, other] += PARTNER_CONFIDENCE + np.where(rest[:, 0] > 0, 0.0, 1.0 - PARTNER_CONFIDENCE)
+    return out
 
-    ``prob`` (m, C) the data term, ``labels`` the cut's labels, ``allowed`` the
-    classes the labels may use, ``centroids`` (m, 3) face centroids in the garment
-    frame, ``cut_graph`` the cut's face pairs (with ``pair_continuation``: without
-    seam lines a lone half is dropped), ``cut(prob, allowed)`` the graph cut.
-    Completed where the boundary that completing has and dropping has not runs on
-    seam lines for at least ADDED_ON_LINES of its length, and for more of it than
-    the boundary dropping has and completing has not.
+
+def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
+    """``(prob, labels, notes)`` with every lone band half completed, kept or dropped.
+
+    ``prob`` (m, C) the data term, ``labels`` the cut's labels, ``allowed`` the class
+    indices the labels may use, ``centroids`` (m, 3) face centroids in the garment
+    frame, ``cut_graph`` the cut's face pairs, ``cut(prob, allowed)`` the graph cut.
+    Where the mesh shows seam lines (``pair_continuation``), a lone half is completed
+    where the boundary that completing adds (against dropping) runs on seam lines for
+    at least ADDED_ON_LINES of its length and more of it than the boundary dropping
+    leaves, and kept as it is where its own boundary runs on seam lines for at least
+    KEEP_ON_LINES (a real half whose partner the network gave to the panels around
+    it); otherwise, and on meshes without seam lines, it is dropped.
     """
     from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.pattern.labels import display_name
+    from garment_studio.segment.graphcut import without_classes
 
     notes = []
-    allowed = np.asarray(allowed)
+    prob = np.asarray(prob, dtype=np.float64)
+    allowed = np.asarray(allowed, dtype=np.int64)
     on_line = (
         seam_line_edges(cut_graph.pair_continuation, cut_graph.pair_length)
         if cut_graph.pair_continuation is not None
         else np.zeros(len(cut_graph.pairs), dtype=bool)
     )
+    a, b = cut_graph.pairs[:, 0], cut_graph.pairs[:, 1]
     done: set[int] = set()
     while True:
         lone = [pair for pair in lone_halves(labels, classes, allowed) if pair[0] not in done]
@@ -103,26 +125,26 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
             return prob, labels, notes
         half, other = lone[0]
         done.add(half)
-        image = mirror_faces(centroids, labels == half)
-        dropped = prob.copy()
-        dropped[:, half] = 0.0
-        dropped /= np.maximum(dropped.sum(axis=1, keepdims=True), 1e-300)
-        drop_allowed = allowed[allowed != half]
+        name, missing = display_name(classes[half]), display_name(classes[other])
+        dropped, drop_allowed = without_classes(prob, [half], allowed)
         drop_labels = cut(dropped, drop_allowed)
-        completed = prob.copy()
-        completed[image, other] = 0.0
-        completed[image] *= (1.0 - PARTNER_CONFIDENCE) / np.maximum(completed[image].sum(axis=1, keepdims=True), 1e-300)
-        completed[image, other] = PARTNER_CONFIDENCE
-        complete_labels = cut(completed, allowed)
-        added = _on_line_share(complete_labels, drop_labels, cut_graph, on_line)
-        removed = _on_line_share(drop_labels, complete_labels, cut_graph, on_line)
-        if (complete_labels == other).any() and added >= ADDED_ON_LINES and added > removed:
-            prob, labels = completed, complete_labels
-            notes.append(
-                f"the {display_name(classes[half])} had no {display_name(classes[other])}: added where the seams show it"
-            )
+        if on_line.any():
+            completed = _completed(prob, mirror_faces(centroids, labels == half), other)
+            complete_labels = cut(completed, allowed)
+            added = _on_line_share(complete_labels, drop_labels, cut_graph, on_line)
+            removed = _on_line_share(drop_labels, complete_labels, cut_graph, on_line)
+            both = (complete_labels == half).any() and (complete_labels == other).any()
+            if both and added >= ADDED_ON_LINES and added > removed:
+                prob, labels = completed, complete_labels
+                notes.append(f"the {name} had no {missing}: added where the seams show it")
+                continue
+            edge = (labels[a] == half) != (labels[b] == half)
+            length = float(cut_graph.pair_length[edge].sum())
+            if length > 0 and float(cut_graph.pair_length[edge & on_line].sum()) >= KEEP_ON_LINES * length:
+                notes.append(f"the {name} has no {missing}, and the seams do not show where it is: check it")
+                continue
+            reason = "no seam shows either"
         else:
-            prob, labels, allowed = dropped, drop_labels, drop_allowed
-            notes.append(
-                f"the {display_name(classes[half])} had no {display_name(classes[other])} and no seam shows one: dropped"
-            )
+            reason = "the mesh shows no seams to tell"
+        prob, labels, allowed = dropped, drop_labels, drop_allowed
+        notes.append(f"the {name} had no {missing} ({reason}): its faces went to the pieces around it")

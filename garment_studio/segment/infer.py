@@ -15,7 +15,7 @@ its panels clearly better (see SEAM_EVIDENCE_PRECISION).  A gored skirt's gores
 are then counted and numbered on the seam lines (see segment.gores), and trouser
 legs' cuffs and flares placed between the rings the seams make round the legs
 (see segment.bands), and a band's front half without its back half (or the
-reverse) dropped or completed (see segment.halves).
+reverse) completed, kept or dropped (see segment.halves).
 """
 
 from __future__ import annotations
@@ -442,8 +442,9 @@ def segment_garment(
         Restrict the classes to the panels of this template (a Template, a
         built-in template name or a template file); None detects the garment type.
     refine : bool
-        Run the graph-cut boundary refinement (without it, the garment type and
-        a gored skirt's gores are the network's: the seam-line checks need the cut).
+        Run the graph-cut boundary refinement (without it, the garment type, a gored
+        skirt's gores, trouser legs' bands and bands' lone halves are the network's:
+        the seam-line checks need the cut).
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
     mirror_average : bool

@@ -8,7 +8,7 @@ import pytest
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
 from garment_studio.segment.bands import _boundary_edges, _hem_faces
-from garment_studio.segment.features import face_pairs, normalised_vertices
+from garment_studio.segment.features import FacePairs, face_pairs, normalised_vertices
 from garment_studio.segment.gores import region_distances
 from garment_studio.segment.graphcut import refine
 from garment_studio.segment.halves import lone_halves, mirror_faces, pair_halves
@@ -41,6 +41,64 @@ def test_mirror_faces_reflect_through_the_front_back_mid_plane():
     centroids = np.array([[0.0, 1.0, 0.3], [0.0, 1.0, -0.1], [0.0, 0.0, -0.1], [0.5, 1.0, -0.1]])
     # z from -0.1 to 0.3: the mid-plane is z = 0.1, so (0, 1, 0.3) reflects onto (0, 1, -0.1).
     assert mirror_faces(centroids, np.array([True, False, False, False])).tolist() == [False, True, False, False]
+
+
+STRIP_CLASSES = ["sleeve_left_front", "sleeve_left_back", "sleeve_cuff_left_front", "sleeve_cuff_left_back"]
+
+
+def _strip(on_line_pairs):
+    """A sleeve as two strips of ten faces, front (z = 1) over back (z = -1), joined at
+    both ends; the front's last two faces are a cuff without its back half.  The face
+    pairs listed in ``on_line_pairs`` are seam lines."""
+    pairs = [(i, i + 1) for i in range(9)] + [(i, i + 1) for i in range(10, 19)] + [(0, 10), (9, 19)]
+    line = np.array([p in (on_line_pairs or ()) for p in pairs])
+    graph = FacePairs(
+        pairs=np.array(pairs),
+        pair_length=np.ones(len(pairs)),
+        pair_dihedral=np.zeros(len(pairs)),
+        area=np.full(20, 0.05),
+        pair_continuation=None if on_line_pairs is None else np.where(line, 0.0, np.pi),
+    )
+    centroids = np.array([[x, 0.0, z] for z in (1.0, -1.0) for x in range(10)], dtype=float)
+    labels = np.array([0] * 8 + [2] * 2 + [1] * 10)
+    prob = np.full((20, 4), 0.01)
+    prob[np.arange(20), labels] = 0.97
+    return prob, labels, centroids, graph
+
+
+def _argmax_cut(prob, allowed):
+    allowed = np.asarray(allowed)
+    return allowed[np.argmax(prob[:, allowed], axis=1)]
+
+
+@pytest.mark.parametrize(
+    "on_line, expected, note",
+    [
+        # The seams where the back cuff would meet the sleeve and the front cuff show: added.
+        ({(7, 8), (17, 18)}, [0] * 8 + [2] * 2 + [1] * 8 + [3] * 2, "added"),
+        # The cuff's own side seam shows, the missing half's seams do not: kept, flagged.
+        ({(9, 19)}, [0] * 8 + [2] * 2 + [1] * 10, "check it"),
+        # Seam lines elsewhere only, or none on the mesh: dropped.
+        ({(0, 10)}, [0] * 10 + [1] * 10, "no seam shows either"),
+        (None, [0] * 10 + [1] * 10, "no seams to tell"),
+    ],
+)
+def test_a_lone_half_is_added_kept_or_dropped_by_the_seam_lines(on_line, expected, note):
+    prob, labels, centroids, graph = _strip(on_line)
+    out_prob, out, notes = pair_halves(prob, labels, STRIP_CLASSES, np.arange(4), centroids, graph, _argmax_cut)
+    assert out.tolist() == expected
+    assert len(notes) == 1 and note in notes[0]
+    assert np.isfinite(out_prob).all() and np.allclose(out_prob.sum(axis=1), 1.0)
+
+
+def test_a_dropped_half_that_held_all_of_a_face_leaves_it_to_the_others():
+    prob, labels, centroids, graph = _strip(None)
+    prob = prob.astype(np.float32)
+    prob[8:10] = [0.0, 0.0, 1.0, 0.0]
+    out_prob, out, _ = pair_halves(prob, labels, STRIP_CLASSES, np.arange(4), centroids, graph, _argmax_cut)
+    # Float32 in, no NaN out: the faces share themselves over the classes still allowed.
+    assert np.allclose(out_prob[8:10], [1 / 3, 1 / 3, 0.0, 1 / 3])
+    assert 2 not in out
 
 
 def _cut(graph):
@@ -110,5 +168,5 @@ def test_a_phantom_back_cuff_is_dropped():
     _, labels, notes = pair_halves(
         _one_hot(phantom), phantom, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
     )
-    assert len(notes) == 2 and all("dropped" in n for n in notes)
+    assert len(notes) == 2 and all("went to the pieces around it" in n for n in notes)
     assert np.mean(labels == truth) > 0.998
