@@ -360,8 +360,9 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
 
 # Pieces of a model segmentation that are most likely stray bits of a wrong one: under
 # SMALL_PIECE_AREA of the garment's area, or under SMALL_UNSURE_AREA with a mean confidence
-# under SMALL_UNSURE_CONFIDENCE.  Measured with the current model: the demo shirt (no cuffs)
-# gets four cuff pieces of 1.6-2.4 % at mean confidence 0.61-0.66; tshirt_2004_003's true
+# under SMALL_UNSURE_CONFIDENCE.  Measured with the shipped model before segment.halves
+# dropped lone halves: the demo shirt (no cuffs) got four cuff pieces of 1.6-2.4 % at mean
+# confidence 0.61-0.66; tshirt_2004_003's true
 # cuffs are 1.6-1.7 % at 0.72-0.79; the smallest true body piece seen is a sleeve half at 7.4 %.
 SMALL_PIECE_AREA = 0.01
 SMALL_UNSURE_AREA = 0.03
@@ -395,6 +396,26 @@ def _plain_note(note: str) -> str:
             f"The skirt has {m.group(1)} gores by the seams of the mesh (the model found {m.group(2)}), so they were "
             f"counted and numbered from the seams: {m.group(3)} % of the garment was relabelled. "
             "Check the gores in the 3D view."
+        )
+    # A band's lone half (segment.halves).
+    m = re.match(r"the (.+?) had no (.+?): added where the seams show it", text)
+    if m:
+        return (
+            f"Added the {m.group(2)}: the model found only the {m.group(1)}, and the seams of the mesh show "
+            "where it is (check it in the 3D view)."
+        )
+    m = re.match(r"the (.+?) has no (.+?), and the seams do not show where it is", text)
+    if m:
+        return (
+            f"Kept the {m.group(1)} although the model found no {m.group(2)}: the seams of the mesh show the one "
+            "but not the other (paint it in if the garment has it)."
+        )
+    m = re.match(r"the (.+?) had no (.+?) \((.+)\): its faces went to the pieces around it", text)
+    if m:
+        why = "no seam of the mesh shows one" if "no seam shows" in m.group(3) else "the mesh has no seams to tell by"
+        return (
+            f"Dropped the {m.group(1)}: the model found no {m.group(2)}, and {why} "
+            "(paint it back in if the garment has it)."
         )
     m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)
     if m:

@@ -109,7 +109,7 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.graphcut import without_classes
 
-    notes = []
+    notes = []  # app.core_bridge._plain_note rewords them for the dock: keep the two in step
     prob = np.asarray(prob, dtype=np.float64)
     allowed = np.asarray(allowed, dtype=np.int64)
     on_line = (
