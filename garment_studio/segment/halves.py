@@ -83,12 +83,15 @@ def _on_line_share(labels, other_labels, graph, on_line) -> float:
 
 
 def _completed(prob, faces, other):
-    """``prob`` with ``other`` given PARTNER_CONFIDENCE on ``faces``, the rest scaled to share what is left."""
+    """``prob`` with ``other`` given PARTNER_CONFIDENCE on ``faces`` (all of it where nothing
+    else has any), the other classes scaled to share the rest."""
+    rows = prob[faces].copy()
+    rows[:, other] = 0.0
+    rest = rows.sum(axis=1, keepdims=True)
+    rows = np.divide(rows * (1.0 - PARTNER_CONFIDENCE), rest, out=np.zeros_like(rows), where=rest > 0)
+    rows[:, other] = 1.0 - rows.sum(axis=1)
     out = prob.copy()
-    out[faces, other] = 0.0
-    rest = out[faces].sum(axis=1, keepdims=True)
-    out[faces] = np.where(rest > 0, out[faces] * (1.0 - PARTNER_CONFIDENCE) / np.where(rest > 0, rest, 1.0), 0.0)
-    out[faces, other] += PARTNER_CONFIDENCE + np.where(rest[:, 0] > 0, 0.0, 1.0 - PARTNER_CONFIDENCE)
+    out[faces] = rows
     return out
 
 
