@@ -410,9 +410,15 @@ def _plain_note(note: str) -> str:
             f"Kept the {m.group(1)} although the model found no {m.group(2)}: the seams of the mesh show the one "
             "but not the other (paint it in if the garment has it)."
         )
-    m = re.match(r"the (.+?) had no (.+?) \((.+)\): its faces went to the pieces around it", text)
+    m = re.match(
+        r"the (.+?) had no (.+?) \((no seam shows either|the mesh shows no seams to tell)\): "
+        r"its faces went to the pieces around it",
+        text,
+    )
     if m:
-        why = "no seam of the mesh shows one" if "no seam shows" in m.group(3) else "the mesh has no seams to tell by"
+        why = (
+            "no seam of the mesh shows one" if m.group(3).startswith("no seam") else "the mesh has no seams to tell by"
+        )
         return (
             f"Dropped the {m.group(1)}: the model found no {m.group(2)}, and {why} "
             "(paint it back in if the garment has it)."

@@ -43,7 +43,8 @@ def lone_halves(labels: np.ndarray, classes, allowed) -> list[tuple[int, int]]:
     """``(half, partner)`` class indices of the band halves present in ``labels`` whose
     partner, allowed (``allowed``: class indices), is absent; the largest half first."""
     index = {c: i for i, c in enumerate(classes)}
-    counts = np.bincount(labels, minlength=len(classes))
+    labels = np.asarray(labels)
+    counts = np.bincount(labels[labels >= 0], minlength=len(classes))
     allowed = set(np.asarray(allowed, dtype=np.int64).tolist())
     out = []
     for half in np.flatnonzero(counts):
@@ -58,28 +59,28 @@ def mirror_faces(centroids: np.ndarray, faces: np.ndarray) -> np.ndarray:
     front/back mid-plane of the garment around them (``centroids`` in the garment
     frame: z is the front axis).  The plane lies midway between the front-most and
     the back-most face over the same stretch of right and up: a trouser leg's or a
-    sleeve's own middle, not the whole garment's."""
+    sleeve's own middle, not the whole garment's.  Images landing on ``faces`` are left
+    out, and none is made where no other face lies across from them."""
     from scipy.spatial import cKDTree
 
     out = np.zeros(len(centroids), dtype=bool)
     if not faces.any():
         return out
     lo, hi = centroids[faces, :2].min(axis=0), centroids[faces, :2].max(axis=0)
-    around = np.all((centroids[:, :2] >= lo) & (centroids[:, :2] <= hi), axis=1)
-    z = centroids[around, 2]
+    around = np.all((centroids[:, :2] >= lo) & (centroids[:, :2] <= hi), axis=1) & ~faces
+    if not around.any():
+        return out  # nothing across from the half: no image
+    z = np.r_[centroids[faces, 2], centroids[around, 2]]
     image = centroids[faces].copy()
     image[:, 2] = (z.min() + z.max()) - image[:, 2]
     out[cKDTree(centroids).query(image)[1]] = True
-    return out
+    return out & ~faces
 
 
-def _on_line_share(labels, other_labels, graph, on_line) -> float:
-    """Share of the length of the boundary ``labels`` has and ``other_labels`` has not that
-    runs on seam lines (0 where there is none)."""
-    a, b = graph.pairs[:, 0], graph.pairs[:, 1]
-    only = (labels[a] != labels[b]) & (other_labels[a] == other_labels[b])
-    length = float(graph.pair_length[only].sum())
-    return float(graph.pair_length[only & on_line].sum()) / length if length > 0 else 0.0
+def _on_line_share(edges, graph, on_line) -> float:
+    """Share of the length of the face pairs ``edges`` (bool) on seam lines (0 where there is none)."""
+    length = float(graph.pair_length[edges].sum())
+    return float(graph.pair_length[edges & on_line].sum()) / length if length > 0 else 0.0
 
 
 def _completed(prob, faces, other):
@@ -102,11 +103,12 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
     indices the labels may use, ``centroids`` (m, 3) face centroids in the garment
     frame, ``cut_graph`` the cut's face pairs, ``cut(prob, allowed)`` the graph cut.
     Where the mesh shows seam lines (``pair_continuation``), a lone half is completed
-    where the boundary that completing adds (against dropping) runs on seam lines for
-    at least ADDED_ON_LINES of its length and more of it than the boundary dropping
-    leaves, and kept as it is where its own boundary runs on seam lines for at least
-    KEEP_ON_LINES (a real half whose partner the network gave to the panels around
-    it); otherwise, and on meshes without seam lines, it is dropped.
+    where the partner's boundary in the completed cut (leaving out where it meets the
+    half) runs on seam lines for at least ADDED_ON_LINES of its length and the half
+    keeps most of its faces, and kept as it is where its own boundary (leaving out
+    where it meets its partner's place) runs on seam lines for at least KEEP_ON_LINES:
+    a real half whose partner the network gave to the panels around it; otherwise, and
+    on meshes without seam lines, it is dropped.
     """
     from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.pattern.labels import display_name
@@ -129,25 +131,31 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
         half, other = lone[0]
         done.add(half)
         name, missing = display_name(classes[half]), display_name(classes[other])
-        dropped, drop_allowed = without_classes(prob, [half], allowed)
-        drop_labels = cut(dropped, drop_allowed)
-        if on_line.any():
-            completed = _completed(prob, mirror_faces(centroids, labels == half), other)
+        image = mirror_faces(centroids, labels == half)
+        if on_line.any() and image.any():
+            completed = _completed(prob, image, other)
             complete_labels = cut(completed, allowed)
-            added = _on_line_share(complete_labels, drop_labels, cut_graph, on_line)
-            removed = _on_line_share(drop_labels, complete_labels, cut_graph, on_line)
-            both = (complete_labels == half).any() and (complete_labels == other).any()
-            if both and added >= ADDED_ON_LINES and added > removed:
+            # The partner's own boundary, not the one it shares with the half (which is
+            # the half's evidence, below).
+            partner = complete_labels == other
+            near_half = (complete_labels[a] == half) | (complete_labels[b] == half)
+            added = _on_line_share((partner[a] != partner[b]) & ~near_half, cut_graph, on_line)
+            kept_half = np.mean(complete_labels[labels == half] == half) >= 0.5
+            if partner.any() and kept_half and added >= ADDED_ON_LINES:
                 prob, labels = completed, complete_labels
                 notes.append(f"the {name} had no {missing}: added where the seams show it")
                 continue
-            edge = (labels[a] == half) != (labels[b] == half)
-            length = float(cut_graph.pair_length[edge].sum())
-            if length > 0 and float(cut_graph.pair_length[edge & on_line].sum()) >= KEEP_ON_LINES * length:
+        if on_line.any():
+            # The half's own boundary, leaving out where it meets its partner's place
+            # (the limb's own front/back seam runs there whether the band exists or not).
+            mine = labels == half
+            edge = (mine[a] != mine[b]) & ~(image[a] | image[b])
+            if _on_line_share(edge, cut_graph, on_line) >= KEEP_ON_LINES:
                 notes.append(f"the {name} has no {missing}, and the seams do not show where it is: check it")
                 continue
             reason = "no seam shows either"
         else:
             reason = "the mesh shows no seams to tell"
-        prob, labels, allowed = dropped, drop_labels, drop_allowed
+        prob, allowed = without_classes(prob, [half], allowed)
+        labels = cut(prob, allowed)
         notes.append(f"the {name} had no {missing} ({reason}): its faces went to the pieces around it")

@@ -556,6 +556,8 @@ def segment_garment(
         prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
         notes += half_notes
     timings["graphcut"] = time.perf_counter() - t
+    # The confidence is the final data term's: where the gore, band and halves steps
+    # rewrote it, their own confidence (up to 0.9 on a gore, band or half they placed), not the network's.
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:
         notes.append(

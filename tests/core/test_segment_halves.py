@@ -37,10 +37,15 @@ def test_lone_halves_are_band_halves_without_their_partner():
     assert lone_halves(labels, classes, [0, 1, 3]) == []
 
 
-def test_mirror_faces_reflect_through_the_front_back_mid_plane():
-    centroids = np.array([[0.0, 1.0, 0.3], [0.0, 1.0, -0.1], [0.0, 0.0, -0.1], [0.5, 1.0, -0.1]])
-    # z from -0.1 to 0.3: the mid-plane is z = 0.1, so (0, 1, 0.3) reflects onto (0, 1, -0.1).
-    assert mirror_faces(centroids, np.array([True, False, False, False])).tolist() == [False, True, False, False]
+def test_mirror_faces_reflect_through_the_limbs_own_mid_plane():
+    # Two limbs side by side: at x = 0 the half (z = 0.5) and the face across (z = 0.1);
+    # at x = 1 faces from z = -1.3 to 0.5.  Through the whole garment's mid-plane
+    # (z = -0.4) the half would land on the other limb's z = -1.3.
+    centroids = np.array([[0.0, 1.0, 0.5], [0.0, 1.0, 0.1], [1.0, 1.0, -1.3], [1.0, 1.0, 0.5]])
+    half = np.array([True, False, False, False])
+    assert np.flatnonzero(mirror_faces(centroids, half)).tolist() == [1]
+    # Nothing across from a face: no image (not the face itself).
+    assert not mirror_faces(centroids[:1], half[:1]).any()
 
 
 STRIP_CLASSES = ["sleeve_left_front", "sleeve_left_back", "sleeve_cuff_left_front", "sleeve_cuff_left_back"]
@@ -76,9 +81,11 @@ def _argmax_cut(prob, allowed):
     [
         # The seams where the back cuff would meet the sleeve and the front cuff show: added.
         ({(7, 8), (17, 18)}, [0] * 8 + [2] * 2 + [1] * 8 + [3] * 2, "added"),
-        # The cuff's own side seam shows, the missing half's seams do not: kept, flagged.
-        ({(9, 19)}, [0] * 8 + [2] * 2 + [1] * 10, "check it"),
-        # Seam lines elsewhere only, or none on the mesh: dropped.
+        # The front cuff's own seam with the sleeve shows, the back's does not: kept, flagged.
+        ({(7, 8)}, [0] * 8 + [2] * 2 + [1] * 10, "check it"),
+        # Only the sleeve's own front/back seam shows where the cuff lies across it, seam
+        # lines elsewhere, or none on the mesh: dropped.
+        ({(9, 19)}, [0] * 10 + [1] * 10, "no seam shows either"),
         ({(0, 10)}, [0] * 10 + [1] * 10, "no seam shows either"),
         (None, [0] * 10 + [1] * 10, "no seams to tell"),
     ],

@@ -65,3 +65,33 @@ def test_lone_band_halves_in_plain_words():
     assert dropped.startswith("Dropped the sleeve cuff right back: the model found no sleeve cuff right front")
     assert "no seam of the mesh shows one" in dropped
     assert no_seams.startswith("Dropped the collar left back") and "the mesh has no seams to tell by" in no_seams
+
+
+def test_small_pieces_by_area_and_confidence():
+    """Under 1 % of the garment, or under 3 % with a mean confidence under 0.7 (the demo's false cuffs, not true ones)."""
+    from types import SimpleNamespace
+
+    # One face per piece, its area the piece's share: body, body, false cuff, true cuff, sliver.
+    share = np.array([0.50, 0.455, 0.02, 0.02, 0.005])
+    confidence = np.array([0.9, 0.9, 0.62, 0.75, 0.9])
+    garment = SimpleNamespace(face_areas=share, n_faces=len(share))
+    names = ("torso", "sleeve", "cuff_false", "cuff_true", "sliver")
+    seg = core.Segmentation(np.arange(5), names, confidence, "tshirt", "model")
+    assert core.small_pieces(garment, seg) == [4, 2]  # smallest first
+    warnings = core.segmentation_warnings(garment, seg)
+    assert warnings[0].startswith(
+        "Piece 'sliver' (0.5 % of the garment, 1 face, mean confidence 0.90) is very small: it"
+    )
+    assert warnings[1].startswith("Piece 'cuff_false' (2.0 % of the garment, 1 face, mean confidence 0.62) is small")
+    assert "paint it into the piece beside it" in warnings[1]
+    assert len(warnings) == 2
+    # Several at once: one sentence naming them all.
+    several = SimpleNamespace(face_areas=np.array([0.49, 0.49, 0.004, 0.006, 0.01]), n_faces=5)
+    seg = core.Segmentation(np.arange(5), tuple("abcde"), np.full(5, 0.9), "tshirt", "model")
+    many = core.segmentation_warnings(several, seg)
+    assert len(many) == 1
+    assert many[0].startswith("Pieces 'c' (0.4 % of the garment, 1 face, mean confidence 0.90), 'd' (0.6 %")
+    assert "are very small: they may be stray bits" in many[0] and "paint them into the pieces beside them" in many[0]
+    assert "'e'" not in many[0]  # 1 % and sure of: a piece like any other
+    # Labels from the file are the file's.
+    assert core.small_pieces(garment, core.Segmentation(np.arange(5), names, None, None, "file")) == []
