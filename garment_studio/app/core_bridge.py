@@ -369,72 +369,67 @@ SMALL_UNSURE_AREA = 0.03
 SMALL_UNSURE_CONFIDENCE = 0.7
 
 
+# Model notes (segment.infer's words) and the sentences a pattern maker reads for them:
+# (pattern, text with the pattern's groups as {1}, {2}, ...).
+_NOTE_WORDS = (
+    (
+        r"unsure of the garment type \((.*)\)",
+        "The model is unsure what kind of garment this is ({1}). "
+        "If the likeliest type is wrong, choose the garment type and segment again.",
+    ),
+    (
+        r"the network took this for a (\S+), but the mesh's seam lines fit a (\S+)'s panels",
+        "The model took this for a {1}, but the seams of the mesh match the panels of a {2} better, so it was "
+        "segmented as a {2}. If that is wrong, choose the garment type and segment again.",
+    ),
+    (
+        r"the skirt's (\d+) gores were counted and numbered on the mesh's seam lines \(the network found (\d+); ([0-9]+) %",
+        "The skirt has {1} gores by the seams of the mesh (the model found {2}), so they were counted and numbered "
+        "from the seams: {3} % of the garment was relabelled. Check the gores in the 3D view.",
+    ),
+    # A band's lone half (segment.halves).
+    (
+        r"the (.+?) had no (.+?): added where the seams show it",
+        "Added the {2}: the model found only the {1}, and the seams of the mesh show where it is "
+        "(check it in the 3D view).",
+    ),
+    (
+        r"the (.+?) has no (.+?), and the seams do not show where it is",
+        "Kept the {1} although the model found no {2}: the seams of the mesh show the one but not the other "
+        "(paint it in if the garment has it).",
+    ),
+    (
+        r"the (.+?) had no (.+?) \(no seam shows either\): its faces went to the pieces around it",
+        "Dropped the {1}: the model found no {2}, and no seam of the mesh shows one "
+        "(paint it back in if the garment has it).",
+    ),
+    (
+        r"the (.+?) had no (.+?) \(the mesh shows no seams to tell\): its faces went to the pieces around it",
+        "Dropped the {1}: the model found no {2}, and the mesh has no seams to tell by "
+        "(paint it back in if the garment has it).",
+    ),
+    (
+        r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)",
+        "The model is not sure of these labels (mean confidence {1}): this may not be a {2}, or not like the "
+        "garments it was trained on. Check them with View > Colour by confidence.",
+    ),
+    (
+        r"could not decimate the mesh for the network \((.*)\); ran it on all faces",
+        "The mesh could not be simplified for the model ({1}), so the model ran on every face: "
+        "that is slower and the labels may be less reliable.",
+    ),
+)
+
+
 def _plain_note(note: str) -> str:
     """A model note (``segment.infer`` words) as a sentence for a pattern maker."""
     import re
 
     text = note.strip()
-    m = re.match(r"unsure of the garment type \((.*)\)", text)
-    if m:
-        return (
-            f"The model is unsure what kind of garment this is ({m.group(1)}). "
-            "If the likeliest type is wrong, choose the garment type and segment again."
-        )
-    m = re.match(r"the network took this for a (\S+), but the mesh's seam lines fit a (\S+)'s panels", text)
-    if m:
-        return (
-            f"The model took this for a {m.group(1)}, but the seams of the mesh match the panels of a "
-            f"{m.group(2)} better, so it was segmented as a {m.group(2)}. "
-            "If that is wrong, choose the garment type and segment again."
-        )
-    m = re.match(
-        r"the skirt's (\d+) gores were counted and numbered on the mesh's seam lines \(the network found (\d+); ([0-9]+) %",
-        text,
-    )
-    if m:
-        return (
-            f"The skirt has {m.group(1)} gores by the seams of the mesh (the model found {m.group(2)}), so they were "
-            f"counted and numbered from the seams: {m.group(3)} % of the garment was relabelled. "
-            "Check the gores in the 3D view."
-        )
-    # A band's lone half (segment.halves).
-    m = re.match(r"the (.+?) had no (.+?): added where the seams show it", text)
-    if m:
-        return (
-            f"Added the {m.group(2)}: the model found only the {m.group(1)}, and the seams of the mesh show "
-            "where it is (check it in the 3D view)."
-        )
-    m = re.match(r"the (.+?) has no (.+?), and the seams do not show where it is", text)
-    if m:
-        return (
-            f"Kept the {m.group(1)} although the model found no {m.group(2)}: the seams of the mesh show the one "
-            "but not the other (paint it in if the garment has it)."
-        )
-    m = re.match(
-        r"the (.+?) had no (.+?) \((no seam shows either|the mesh shows no seams to tell)\): "
-        r"its faces went to the pieces around it",
-        text,
-    )
-    if m:
-        why = (
-            "no seam of the mesh shows one" if m.group(3).startswith("no seam") else "the mesh has no seams to tell by"
-        )
-        return (
-            f"Dropped the {m.group(1)}: the model found no {m.group(2)}, and {why} "
-            "(paint it back in if the garment has it)."
-        )
-    m = re.match(r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)", text)
-    if m:
-        return (
-            f"The model is not sure of these labels (mean confidence {m.group(1)}): this may not be a "
-            f"{m.group(2)}, or not like the garments it was trained on. Check them with View > Colour by confidence."
-        )
-    m = re.match(r"could not decimate the mesh for the network \((.*)\); ran it on all faces", text, re.S)
-    if m:
-        return (
-            f"The mesh could not be simplified for the model ({m.group(1)}), so the model ran on every face: "
-            "that is slower and the labels may be less reliable."
-        )
+    for pattern, words in _NOTE_WORDS:
+        m = re.match(pattern, text, re.S)
+        if m:
+            return words.format(None, *m.groups())
     text = text[:1].upper() + text[1:]
     return text if text.endswith((".", "!", "?")) else text + "."
 
