@@ -127,9 +127,8 @@ def evaluate(garment_truth, true_labels, net, card, true_category=None) -> dict:
     if true_category is not None and true_category != result.category and true_category in card["category_classes"]:
         after_given, _ = run(category=true_category)
     graph = face_pairs(geometry)
-    diagonal = float(
-        np.linalg.norm(np.ptp(normalised_vertices(geometry)[0], axis=0))
-    )  # in the units of graph.pair_length
+    normalised = normalised_vertices(geometry)[0]  # the units of graph.pair_length
+    diagonal = float(np.linalg.norm(np.ptp(normalised, axis=0)))
     return {
         "faces": geometry.n_faces,
         "category": result.category,
