@@ -362,8 +362,8 @@ def refine(garment: Garment, seg: Segmentation) -> Segmentation:
 # SMALL_PIECE_AREA of the garment's area, or under SMALL_UNSURE_AREA with a mean confidence
 # under SMALL_UNSURE_CONFIDENCE.  Measured with the shipped model before segment.halves
 # dropped lone halves: the demo shirt (no cuffs) got four cuff pieces of 1.6-2.4 % at mean
-# confidence 0.61-0.66; tshirt_2004_003's true
-# cuffs are 1.6-1.7 % at 0.72-0.79; the smallest true body piece seen is a sleeve half at 7.4 %.
+# confidence 0.61-0.66; tshirt_2004_003's true cuffs are 1.6-1.7 % at 0.72-0.79; the
+# smallest true body piece seen is a sleeve half at 7.4 %.
 SMALL_PIECE_AREA = 0.01
 SMALL_UNSURE_AREA = 0.03
 SMALL_UNSURE_CONFIDENCE = 0.7

@@ -453,7 +453,7 @@ def segment_garment(
     """
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.graphcut import refine as graph_cut
-    from garment_studio.segment.halves import pair_halves
+    from garment_studio.segment.halves import lone_halves, pair_halves
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -552,9 +552,10 @@ def segment_garment(
         if recount is not None:
             prob, labels, note = recount
             notes += [note] if note else []
-        centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
-        prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
-        notes += half_notes
+        if lone_halves(labels, card["classes"], allowed):  # the centroids only then (12 ms at 28k faces)
+            centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
+            prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
+            notes += half_notes
     timings["graphcut"] = time.perf_counter() - t
     # The confidence is the final data term's: where the gore, band and halves steps
     # rewrote it, their own confidence (up to 0.9 on a gore, band or half they placed), not the network's.
