@@ -408,6 +408,23 @@ _NOTE_WORDS = (
         "Dropped the {1}: the model found no {2}, and the mesh has no seams to tell by "
         "(paint it back in if the garment has it).",
     ),
+    # A skirt's levels (segment.levels, and a lone level through segment.halves).
+    (
+        r"the (.+?) hung from the top with no (.+?) above it: the levels moved up one",
+        "The model put the {1} at the top of the skirt with no {2} above it, but a skirt's tiers hang from its "
+        "top piece: the tiers moved up one, so it is now the {2} (check the tier seams in the 3D view).",
+    ),
+    (
+        r"the (.+?) had no (.+?) \((?:no seam shows either|the mesh shows no seams to tell)\): "
+        r"its faces went to the (?!pieces around it)(.+)",
+        "Joined the {1} to the {3}: the model found no {2}, and no seam of the mesh shows the tier between them "
+        "(paint it back in if the skirt has it).",
+    ),
+    (
+        r"the network gave ([0-9]+) % of a skirt cut as a front and a back to gores: they went to the (.+?) and the (.+)",
+        "The model gave {1} % of the skirt to gores, but more of it is cut as a front and a back: the gores went to "
+        "the {2} and the {3} (check the side seams in the 3D view).",
+    ),
     (
         r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)",
         "The model is not sure of these labels (mean confidence {1}): this may not be a {2}, or not like the "

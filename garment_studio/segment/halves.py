@@ -1,5 +1,8 @@
 """Bands cut in two halves: a front half without its back half (or the reverse) is completed, kept or dropped.
 
+The same goes for a skirt's levels (tiers), which are cut as a front and a back
+piece too; a dropped level joins the piece it hangs from (segment.skirts).
+
 A GarmentCode waistband, cuff, collar or godet comes as a front and a back piece
 (``waistband_front`` / ``waistband_back``, ``sleeve_cuff_left_front`` /
 ``..._back``), and no corpus garment has one half alone (a one-piece collar or a
@@ -20,9 +23,11 @@ import re
 
 import numpy as np
 
-# The classes whose halves must come together: bands and inserts (the main panels,
-# skirt tiers included, are the network's and the garment-type checks' business).
-BAND_CLASS = re.compile(r"(waistband|cuff|collar|insert)")
+# The classes whose halves must come together: bands, inserts and skirt levels (the
+# main panels are the network's and the garment-type checks' business).  A level's
+# tier seam is usually gathered and shows no seam line, so a lone level is mostly
+# dropped, joining the piece it hangs from.
+BAND_CLASS = re.compile(r"(waistband|cuff|collar|insert|skirt_(front|back)_\d)")
 # The completed half gets this probability on the mirror image's faces (the rest
 # shares what is left as before).
 PARTNER_CONFIDENCE = 0.9
@@ -113,6 +118,7 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
     from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.graphcut import without_classes
+    from garment_studio.segment.skirts import level_parent
 
     notes = []  # app.core_bridge._plain_note rewords them for the dock: keep the two in step
     prob = np.asarray(prob, dtype=np.float64)
@@ -123,6 +129,7 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
         else np.zeros(len(cut_graph.pairs), dtype=bool)
     )
     a, b = cut_graph.pairs[:, 0], cut_graph.pairs[:, 1]
+    index = {c: i for i, c in enumerate(classes)}
     done: set[int] = set()
     while True:
         lone = [pair for pair in lone_halves(labels, classes, allowed) if pair[0] not in done]
@@ -156,6 +163,13 @@ def pair_halves(prob, labels, classes, allowed, centroids, cut_graph, cut):
             reason = "no seam shows either"
         else:
             reason = "the mesh shows no seams to tell"
+        parent = index.get(level_parent(classes[half]) or "", -1)
+        if parent in allowed:
+            # A skirt level joins the piece it hangs from, not whatever the network
+            # ranked next there (on a tiered skirt: gores).
+            prob = prob.copy()
+            prob[:, parent] += prob[:, half]
         prob, allowed = without_classes(prob, [half], allowed)
         labels = cut(prob, allowed)
-        notes.append(f"the {name} had no {missing} ({reason}): its faces went to the pieces around it")
+        where = f"the {display_name(classes[parent])}" if parent in allowed else "the pieces around it"
+        notes.append(f"the {name} had no {missing} ({reason}): its faces went to {where}")

@@ -443,7 +443,7 @@ def segment_garment(
         built-in template name or a template file); None detects the garment type.
     refine : bool
         Run the graph-cut boundary refinement (without it, the garment type, a gored
-        skirt's gores, trouser legs' bands and bands' lone halves are the network's:
+        skirt's gores, trouser legs' bands, skirt levels and bands' lone halves are the network's:
         the seam-line checks need the cut).
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
@@ -454,6 +454,7 @@ def segment_garment(
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.graphcut import refine as graph_cut
     from garment_studio.segment.halves import lone_halves, pair_halves
+    from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -552,10 +553,18 @@ def segment_garment(
         if recount is not None:
             prob, labels, note = recount
             notes += [note] if note else []
-        if lone_halves(labels, card["classes"], allowed):  # the centroids only then (12 ms at 28k faces)
+        prob, labels, level_notes = hang_levels(prob, labels, card["classes"], allowed, cut_graph, cut)
+        notes += level_notes
+        centroids = None  # computed only where needed (12 ms at 28k faces)
+        if lone_halves(labels, card["classes"], allowed):
             centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
             prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
             notes += half_notes
+        if mixes_families(labels, card["classes"]):
+            if centroids is None:
+                centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
+            prob, labels, family_notes = one_family(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
+            notes += family_notes
     timings["graphcut"] = time.perf_counter() - t
     # The confidence is the final data term's: where the gore, band and halves steps
     # rewrote it, their own confidence (up to 0.9 on a gore, band or half they placed), not the network's.

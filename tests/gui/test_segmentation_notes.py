@@ -67,6 +67,26 @@ def test_lone_band_halves_in_plain_words():
     assert no_seams.startswith("Dropped the collar left back") and "the mesh has no seams to tell by" in no_seams
 
 
+# segment.skirts and a lone level's drop, as they word them.
+LEVELS_UP = "the skirt front 0 hung from the top with no skirt front above it: the levels moved up one"
+LEVEL_JOINED = "the skirt back 0 had no skirt front 0 (no seam shows either): its faces went to the skirt back"
+
+
+def test_skirt_levels_and_families_in_plain_words():
+    up, joined = core._plain_note(LEVELS_UP), core._plain_note(LEVEL_JOINED)
+    assert up.startswith("The model put the skirt front 0 at the top of the skirt with no skirt front above it")
+    assert "so it is now the skirt front" in up
+    assert joined.startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
+    family = core._plain_note(
+        "the network gave 25 % of a skirt cut as a front and a back to gores: they went to the skirt front and "
+        "the skirt back"
+    )
+    assert family.startswith("The model gave 25 % of the skirt to gores, but more of it is cut as a front and a back")
+    assert "the gores went to the skirt front and the skirt back" in family
+    # A band's half dropped to the pieces around it is not a level joined to its base.
+    assert core._plain_note(HALF_DROPPED).startswith("Dropped the sleeve cuff right back")
+
+
 def test_small_pieces_by_area_and_confidence():
     """Under 1 % of the garment, or under 3 % with a mean confidence under 0.7 (the demo's false cuffs, not true ones)."""
     from types import SimpleNamespace

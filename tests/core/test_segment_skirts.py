@@ -1,0 +1,191 @@
+"""A skirt's pieces: levels hang from the piece above them, and gores do not mix with a
+front and back (segment.skirts; lone levels in segment.halves)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
+from garment_studio.pattern.labels import canonical_labels
+from garment_studio.segment.features import FacePairs, face_pairs, normalised_vertices
+from garment_studio.segment.graphcut import refine
+from garment_studio.segment.halves import pair_halves
+from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.skirts import hang_levels, hung_from_top, level_parent, mixes_families, one_family
+from garment_studio.segment.train import class_labels
+
+CLASSES = canonical_labels()
+INDEX = {c: i for i, c in enumerate(CLASSES)}
+needs_corpus = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
+
+TIER_CLASSES = ["waistband_front", "skirt_front", "skirt_front_0", "skirt_front_1", "skirt_back", "skirt_back_0"]
+
+
+def _column(labels):
+    """Faces in a column from the waist down, each pair of neighbours sharing an edge of length 1."""
+    n = len(labels)
+    return FacePairs(
+        pairs=np.array([(i, i + 1) for i in range(n - 1)]),
+        pair_length=np.ones(n - 1),
+        pair_dihedral=np.zeros(n - 1),
+        area=np.ones(n),
+    )
+
+
+def _argmax_cut(prob, allowed):
+    allowed = np.asarray(allowed)
+    return allowed[np.argmax(prob[:, allowed], axis=1)]
+
+
+def test_levels_hang_from_the_top_only_without_a_base_above():
+    everything = np.arange(len(TIER_CLASSES))
+    # waistband, then level 0 and level 1: the front's levels hang from the top.
+    hung = np.array([0, 2, 2, 3, 3])
+    assert hung_from_top(hung, TIER_CLASSES, _column(hung), everything) == {1: [2, 3]}
+    # With the base between them, or no level at all, or no top piece, or a base the
+    # labels may not use: nothing to move.
+    for labels, allowed in (
+        (np.array([0, 1, 2, 3]), everything),
+        (np.array([0, 1, 1]), everything),
+        (np.array([2, 2, 3]), everything),
+        (hung, np.array([0, 2, 3])),
+    ):
+        assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == {}
+
+
+def test_hung_levels_move_up_one():
+    labels = np.array([0, 2, 2, 3, 3])
+    prob = np.full((5, len(TIER_CLASSES)), 0.02)
+    prob[np.arange(5), labels] = 0.9
+    out, new, notes = hang_levels(
+        prob, labels, TIER_CLASSES, np.arange(len(TIER_CLASSES)), _column(labels), _argmax_cut
+    )
+    # Level 0 became the base, level 1 level 0; no probability lost.
+    assert new.tolist() == [0, 1, 1, 2, 2]
+    assert np.allclose(out.sum(axis=1), prob.sum(axis=1))
+    assert np.allclose(out[:, 3], 0.0)
+    assert len(notes) == 1 and "moved up one" in notes[0]
+
+
+def test_a_level_hangs_from_the_level_above_or_the_base():
+    assert level_parent("skirt_back_0") == "skirt_back"
+    assert level_parent("skirt_front_2") == "skirt_front_1"
+    assert level_parent("skirt_front") is None
+    assert level_parent("skirt_panel_3") is None
+
+
+def test_a_dropped_lone_level_joins_its_base_not_the_next_best_class():
+    # A column of front faces over back faces; the front's two lowest faces are a level 0
+    # whose back half is missing, and the network's second choice there is the back.
+    classes = ["skirt_front", "skirt_back", "skirt_front_0", "skirt_back_0"]
+    pairs = [(i, i + 1) for i in range(9)] + [(i, i + 1) for i in range(10, 19)] + [(0, 10), (9, 19)]
+    graph = FacePairs(
+        pairs=np.array(pairs),
+        pair_length=np.ones(len(pairs)),
+        pair_dihedral=np.zeros(len(pairs)),
+        area=np.full(20, 0.05),
+        pair_continuation=None,
+    )
+    centroids = np.array([[x, 0.0, z] for z in (1.0, -1.0) for x in range(10)], dtype=float)
+    labels = np.array([0] * 8 + [2] * 2 + [1] * 10)
+    prob = np.full((20, 4), 0.01)
+    prob[np.arange(20), labels] = 0.97
+    prob[8:10] = [0.01, 0.3, 0.68, 0.01]
+    _, out, notes = pair_halves(prob, labels, classes, np.arange(4), centroids, graph, _argmax_cut)
+    assert out.tolist() == [0] * 10 + [1] * 10
+    assert len(notes) == 1 and "went to the skirt front" in notes[0]
+
+
+def _tiered_skirt():
+    for item in iter_corpus():
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        if {INDEX["skirt_front_0"], INDEX["skirt_back_0"], INDEX["waistband_front"]} <= set(np.unique(truth).tolist()):
+            return garment, truth
+    pytest.skip("no tiered skirt with a waistband in the corpus")
+
+
+def _one_hot(labels: np.ndarray) -> np.ndarray:
+    prob = np.full((len(labels), len(CLASSES)), 1e-3)
+    prob[np.arange(len(labels)), labels] = 1.0
+    return prob / prob.sum(axis=1, keepdims=True)
+
+
+@needs_corpus
+def test_a_tiered_skirt_whose_front_is_all_level_comes_out_in_one_piece_a_side():
+    """The front's base and level both labelled level 0 (what the shipped model did to
+    skirt_2003_002): the front's level moves up to the base, and the back's level, left
+    alone with no seam line at the gathered tier seam, joins the back's base."""
+    garment, truth = _tiered_skirt()
+    graph = face_pairs(garment)
+    everything = np.arange(len(CLASSES))
+
+    def cut(prob, allowed):
+        return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+
+    # The true labels hang nothing from the top.
+    assert hung_from_top(truth, CLASSES, graph, everything) == {}
+    front_all_level = truth.copy()
+    front_all_level[truth == INDEX["skirt_front"]] = INDEX["skirt_front_0"]
+    prob, labels, notes = hang_levels(_one_hot(front_all_level), front_all_level, CLASSES, everything, graph, cut)
+    assert len(notes) == 1
+    assert INDEX["skirt_front_0"] not in labels
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    _, labels, half_notes = pair_halves(prob, labels, CLASSES, everything, centroids, graph, cut)
+    one_piece = truth.copy()
+    for side in ("front", "back"):
+        one_piece[truth == INDEX[f"skirt_{side}_0"]] = INDEX[f"skirt_{side}"]
+    assert np.mean(labels == one_piece) > 0.995, half_notes
+
+
+def test_gores_in_a_front_and_back_skirt_go_to_the_side_they_lie_on():
+    classes = ["skirt_front", "skirt_back", "skirt_panel_0", "skirt_panel_1", "waistband_front"]
+    # Ten front faces (z = 1) and ten back faces (z = -1); two gore islands, one on each side.
+    centroids = np.array([[x, 0.0, z] for z in (1.0, -1.0) for x in range(10)], dtype=float)
+    labels = np.array([0] * 6 + [2] * 3 + [0] + [1] * 7 + [3] * 2 + [1])
+    graph = _column(labels)
+    prob = np.full((20, len(classes)), 0.01)
+    prob[np.arange(20), labels] = 0.9
+    assert mixes_families(labels, classes)
+    out, new, notes = one_family(prob, labels, classes, np.arange(len(classes)), centroids, graph, _argmax_cut)
+    assert new.tolist() == [0] * 10 + [1] * 10
+    assert np.allclose(out[:, [2, 3]], 0.0) and np.allclose(out.sum(axis=1), 1.0)
+    assert len(notes) == 1 and "25 % of a skirt cut as a front and a back to gores" in notes[0]
+    # A gored skirt with a few front and back faces, a skirt without gores, or a
+    # template without a front and back: as they were.
+    gored = np.array([2] * 9 + [0] + [3] * 9 + [1])
+    for labels_, allowed in ((gored, np.arange(5)), (np.array([0] * 10 + [1] * 10), np.arange(5)), (labels, [1, 2, 3])):
+        _, same, none = one_family(prob, labels_, classes, allowed, centroids, graph, _argmax_cut)
+        assert same is labels_ and none == []
+    assert not mixes_families(np.array([0, 1, 4]), classes)
+
+
+@needs_corpus
+def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
+    """A front and back skirt with a gore over part of its front hem and another on its
+    back (as a fold model labelled skirt_2002_001) comes out as it was."""
+    for item in iter_corpus(category="skirt"):
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        present = set(np.unique(truth).tolist())
+        if {INDEX["skirt_front"], INDEX["skirt_back"]} <= present and not any(
+            CLASSES[i].startswith(("skirt_panel", "skirt_front_")) for i in present
+        ):
+            break
+    else:
+        pytest.skip("no front and back skirt in the corpus")
+    graph = face_pairs(garment)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    low = centroids[:, 1] < np.percentile(centroids[:, 1], 30)
+    islands = truth.copy()
+    islands[low & (truth == INDEX["skirt_front"]) & (centroids[:, 0] > 0)] = INDEX["skirt_panel_0"]
+    islands[low & (truth == INDEX["skirt_back"]) & (centroids[:, 0] < 0)] = INDEX["skirt_panel_4"]
+    assert np.mean(islands != truth) > 0.05
+
+    def cut(prob, allowed):
+        return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+
+    _, labels, notes = one_family(_one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
+    assert len(notes) == 1
+    assert np.mean(labels == truth) > 0.995
