@@ -46,6 +46,9 @@ FLARE_RATIO = 1.4
 # Weight of the ring-distance class in the data term (the rest is spread over the
 # leg's classes); the graph cut then moves the boundaries onto the seam lines.
 BAND_CONFIDENCE = 0.9
+# The labels contradict a ring seam where it runs through one of their pieces, both
+# faces of its edges the same label, on at least this share of its length.
+CROSSED_SHARE = 0.5
 # A leg's hem: a boundary loop holding at least MINOR_LOOP of the mesh's boundary
 # length (no small hole), that the leg runs along HEM_SHARE of and the other leg not at all.
 MINOR_LOOP = 0.02
@@ -69,6 +72,8 @@ class BandRecount:
     prob: np.ndarray  # (m, C) the data term, the legs' bands recounted
     bands: tuple  # the bands of each leg from the hem up: ("flare",), ("cuff",) or ("flare", "cuff")
     called: bool  # whether the labels already have exactly these bands on every leg
+    crossed: bool  # whether on every leg a ring found runs through a labelled piece (CROSSED_SHARE)
+    fewer: bool  # whether every leg's labels have these bands and more
     region: np.ndarray  # (m,) bool, the legs recounted
 
 
@@ -106,24 +111,30 @@ def _hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
     return np.unique(edge_face[(edge_loop == int(np.argmax(share))) & region[edge_face]])
 
 
-def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
-    """Distances from the hem (sorted) of the ring seams below ``limit``, and the flare:
-    the girth just above the hem over the girth at the lowest ring (nan without one).
-
-    A face pair counts with its shared edge's length times the share of the step
-    between the two faces' centroids that climbs the distance: an edge across the leg
-    fully, a seam running up the leg (the side seams) hardly at all.
-    """
-    from scipy.ndimage import gaussian_filter1d
-
-    n_bins = max(1, int(np.floor(limit / BIN - 0.5)) + 1)  # bins whose centre lies below limit
+def _across(dist, centroids, region, pairs, pair_length):
+    """``(inside, lo, hi, across)`` per face pair: both faces in ``region`` at a finite
+    distance, their lower and higher distance from the hem, and the length the pair's
+    shared edge counts across the leg: its length times the share of the step between
+    the two faces' centroids that climbs the distance (an edge across the leg fully, a
+    seam running up the leg, such as the side seams, hardly at all)."""
     a, b = pairs[:, 0], pairs[:, 1]
     inside = region[a] & region[b] & np.isfinite(dist[a]) & np.isfinite(dist[b])
     lo, hi = np.minimum(dist[a], dist[b]), np.maximum(dist[a], dist[b])
     climb = np.zeros(len(pairs))
     step = np.linalg.norm(centroids[a[inside]] - centroids[b[inside]], axis=1)
     climb[inside] = (hi[inside] - lo[inside]) / np.maximum(step, 1e-12)
-    across = pair_length * np.clip(climb, 0.0, 1.0)
+    return inside, lo, hi, pair_length * np.clip(climb, 0.0, 1.0)
+
+
+def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
+    """Distances from the hem (sorted) of the ring seams below ``limit``, and the flare:
+    the girth just above the hem over the girth at the lowest ring (nan without one).
+    Face pairs count across the leg as :func:`_across` says.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    n_bins = max(1, int(np.floor(limit / BIN - 0.5)) + 1)  # bins whose centre lies below limit
+    inside, lo, hi, across = _across(dist, centroids, region, pairs, pair_length)
     mid = 0.5 * (lo + hi)
     line = inside & on_line & (mid < limit)
     hist = np.bincount((mid[line] / BIN).astype(np.int64), weights=across[line], minlength=n_bins)[:n_bins]
@@ -151,6 +162,16 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
     rings = np.array([(peaks[k] + 0.5) * BIN for k in kept])
     flare = float(girth[min(WINDOW, n_bins - 1)] / girth[peaks[kept[0]]]) if kept else float("nan")
     return rings, flare
+
+
+def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_line) -> float:
+    """The share of a ring seam's length (its seam-line face pairs within WINDOW bins of
+    the distance ``ring`` from the hem, counted across the leg as :func:`_across` says)
+    that runs through one labelled piece, both faces the same label: a seam cannot."""
+    inside, lo, hi, across = _across(dist, centroids, region, pairs, pair_length)
+    near = inside & on_line & (np.abs(0.5 * (lo + hi) - ring) <= (WINDOW + 0.5) * BIN)
+    same = labels[pairs[near, 0]] == labels[pairs[near, 1]]
+    return float(across[near][same].sum() / max(across[near].sum(), 1e-300))
 
 
 def band_data_term(prob, labels, classes, garment, graph, allowed=None):
@@ -213,8 +234,13 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     allowed = set(range(len(classes)) if allowed is None else np.asarray(allowed).tolist())
     if not all(i in allowed for s in sides.values() for name in bands for i in s[name]):
         return None
+    crossed = all(
+        max(ring_crossing(r, dist, centroids, region, labels, pairs, graph.pair_length, on_line) for r in rings)
+        >= CROSSED_SHARE
+        for region, dist, rings, _ in legs.values()
+    )
     out = np.array(prob, dtype=np.float64, copy=True)
-    called, recounted = True, np.zeros(len(labels), dtype=bool)
+    called, fewer, recounted = True, True, np.zeros(len(labels), dtype=bool)
     for side, (region, dist, rings, _) in legs.items():
         rows = np.flatnonzero(region)
         leg = sides[side]
@@ -237,5 +263,6 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         # The labels already have exactly these bands on this leg.
         had = {name for name in ("cuff", "flare") if np.isin(labels[rows], [i for i in leg[name] if i >= 0]).any()}
         called &= had == set(bands)
+        fewer &= had > set(bands)
         recounted |= region
-    return BandRecount(out, bands, called, recounted)
+    return BandRecount(out, bands, called, crossed, fewer, recounted)

@@ -350,8 +350,12 @@ def recount_bands(prob, labels, classes, geometry, cut_graph, allowed, cut):
     if recount is None:
         return None
     band_labels = cut(recount.prob, allowed)
-    if not recount.called and not seam_evidence(
-        seam_line_fit(band_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
+    if (
+        not recount.called
+        and not (recount.crossed and recount.fewer)
+        and not seam_evidence(
+            seam_line_fit(band_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
+        )
     ):
         return None
     changed = float(cut_graph.area[band_labels != labels].sum() / cut_graph.area.sum())

@@ -127,3 +127,66 @@ def test_true_labels_are_kept():
             kept += 1
             assert np.mean(recount[1] == truth) > 0.99, item.name  # 0.998-0.999
     assert kept  # the trousers whose ring seams all show are refined, not relabelled
+
+
+def _relabelled_ends(garment, truth, band, lower, upper):
+    """``truth`` with each leg's end relabelled: the lower half of its true ``band`` as the
+    ``lower`` band, the upper half and as tall a strip of the leg above it as the ``upper``
+    band (``"cuff"`` or ``"flare"``, front to front)."""
+    from garment_studio.segment.bands import _boundary_edges, _hem_faces
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import region_distances
+
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    graph = face_pairs(garment)
+    boundary = _boundary_edges(V, garment.faces)
+    leg_of = {s: np.isin(truth, [INDEX[c] for v in leg_classes(s).values() for c in v]) for s in SIDES}
+    out = truth.copy()
+    for side, other in zip(SIDES, SIDES[::-1], strict=True):
+        names = {k: [INDEX[c] for c in v] for k, v in leg_classes(side).items()}
+        hem = _hem_faces(boundary, leg_of[side], leg_of[other])
+        rows, dist = region_distances(centroids, leg_of[side], graph.pairs, [hem])
+        top = float(np.max(dist[0][np.isin(truth[rows], names[band])]))
+        for k in (0, 1):  # front, back
+            here = np.isin(truth[rows], [names[n][k] for n in names])
+            out[rows[here & (dist[0] < 0.5 * top)]] = names[lower][k]
+            out[rows[here & (dist[0] >= 0.5 * top) & (dist[0] < 1.5 * top)]] = names[upper][k]
+    return out
+
+
+def test_a_band_across_a_ring_seam_is_taken_off(one_band_trousers, monkeypatch):
+    """Labels with a cuff the legs do not have, across the ring seam at the top of their
+    flares or cuffs (as the network put on pants_1002_001's flares), contradict the seam:
+    the legs are recounted from the rings, also where the recount's fit to the seam lines
+    alone would not be evidence enough."""
+    from garment_studio.segment import infer
+    from garment_studio.segment.infer import recount_bands
+
+    monkeypatch.setattr(infer, "seam_evidence", lambda fit, head_fit: False)
+    checked = 0
+    for garment, truth, band in one_band_trousers:
+        graph = face_pairs(garment)
+
+        def cut(prob, allowed, graph=graph):
+            return refine(prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT)
+
+        def recount(labels, garment=garment, graph=graph, cut=cut):
+            return recount_bands(_one_hot(labels), labels, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+
+        found = band_data_term(_one_hot(truth), truth, CLASSES, garment, graph)
+        if found is None:
+            continue  # its ring seams do not show as seam lines (gathered)
+        assert not found.crossed  # the true labels' boundaries run on their rings
+        phantom = _relabelled_ends(garment, truth, band, "flare", "cuff")
+        assert np.mean(phantom != truth) > 0.03
+        found = band_data_term(_one_hot(phantom), phantom, CLASSES, garment, graph)
+        assert found.bands == (band,) and found.crossed and found.fewer and not found.called
+        taken = recount(phantom)
+        assert taken is not None and np.mean(taken[1] == truth) > 0.99
+        # One band across the ring, of the other kind: no band too many, so the
+        # crossing alone does not overrule the labels.
+        swapped = "cuff" if band == "flare" else "flare"
+        assert recount(_relabelled_ends(garment, truth, band, swapped, swapped)) is None
+        checked += 1
+    assert checked >= 2
