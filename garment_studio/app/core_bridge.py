@@ -408,11 +408,16 @@ _NOTE_WORDS = (
         "Dropped the {1}: the model found no {2}, and the mesh has no seams to tell by "
         "(paint it back in if the garment has it).",
     ),
-    # A skirt's levels (segment.levels, and a lone level through segment.halves).
+    # A skirt's pieces (segment.skirts, and a lone level through segment.halves).
     (
-        r"the (.+?) hung from the top with no (.+?) above it: the levels moved up one",
-        "The model put the {1} at the top of the skirt with no {2} above it, but a skirt's tiers hang from its "
-        "top piece: the tiers moved up one, so it is now the {2} (check the tier seams in the 3D view).",
+        r"the (.+?) hung from the top, not from the (.+?): its tiers were copied from the (\S+)'s",
+        "The model hung the {1} from the top of the skirt instead of from the {2}: this side's tiers were "
+        "copied from the {3}'s (check the tier seams in the 3D view).",
+    ),
+    (
+        r"the (.+?) hung from the top, not from the (.+?): the levels moved up one",
+        "The model hung the {1} from the top of the skirt instead of from the {2}: the tiers moved up one, so it "
+        "is now the {2} (check the tier seams in the 3D view).",
     ),
     (
         r"the (.+?) had no (.+?) \((?:no seam shows either|the mesh shows no seams to tell)\): "
@@ -421,9 +426,9 @@ _NOTE_WORDS = (
         "(paint it back in if the skirt has it).",
     ),
     (
-        r"the network gave ([0-9]+) % of a skirt cut as a front and a back to gores: they went to the (.+?) and the (.+)",
-        "The model gave {1} % of the skirt to gores, but more of it is cut as a front and a back: the gores went to "
-        "the {2} and the {3} (check the side seams in the 3D view).",
+        r"the network gave ([0-9]+) % of a skirt cut as a front and a back to gores",
+        "The model gave {1} % of the skirt to gores, but more of it is cut as a front and a back: the gores went "
+        "to the pieces beside them (check the side seams in the 3D view).",
     ),
     (
         r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)",

@@ -27,7 +27,7 @@ import numpy as np
 # main panels are the network's and the garment-type checks' business).  A level's
 # tier seam is usually gathered and shows no seam line, so a lone level is mostly
 # dropped, joining the piece it hangs from.
-BAND_CLASS = re.compile(r"(waistband|cuff|collar|insert|skirt_(front|back)_\d)")
+BAND_CLASS = re.compile(r"(waistband|cuff|collar|insert)")
 # The completed half gets this probability on the mirror image's faces (the rest
 # shares what is left as before).
 PARTNER_CONFIDENCE = 0.9
@@ -47,6 +47,8 @@ def partner_class(name: str) -> str | None:
 def lone_halves(labels: np.ndarray, classes, allowed) -> list[tuple[int, int]]:
     """``(half, partner)`` class indices of the band halves present in ``labels`` whose
     partner, allowed (``allowed``: class indices), is absent; the largest half first."""
+    from garment_studio.segment.skirts import LEVEL_CLASS
+
     index = {c: i for i, c in enumerate(classes)}
     labels = np.asarray(labels)
     counts = np.bincount(labels[labels >= 0], minlength=len(classes))
@@ -54,7 +56,8 @@ def lone_halves(labels: np.ndarray, classes, allowed) -> list[tuple[int, int]]:
     out = []
     for half in np.flatnonzero(counts):
         other = index.get(partner_class(classes[half]) or "", -1)
-        if BAND_CLASS.search(classes[half]) and other in allowed and counts[other] == 0:
+        is_band = BAND_CLASS.search(classes[half]) or LEVEL_CLASS.match(classes[half])
+        if is_band and other in allowed and counts[other] == 0:
             out.append((int(half), other))
     return sorted(out, key=lambda pair: -counts[pair[0]])
 

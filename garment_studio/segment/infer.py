@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -458,7 +458,7 @@ def segment_garment(
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.graphcut import refine as graph_cut
     from garment_studio.segment.halves import lone_halves, pair_halves
-    from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
+    from garment_studio.segment.skirts import hang_levels, hung_from_top, mixes_families, one_family
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -557,21 +557,23 @@ def segment_garment(
         if recount is not None:
             prob, labels, note = recount
             notes += [note] if note else []
-        prob, labels, level_notes = hang_levels(prob, labels, card["classes"], allowed, cut_graph, cut)
-        notes += level_notes
-        centroids = None  # computed only where needed (12 ms at 28k faces)
-        if lone_halves(labels, card["classes"], allowed):
-            centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
-            prob, labels, half_notes = pair_halves(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
+        # Face centroids only where a step needs them (12 ms at 28k faces).
+        centroids = cache(lambda: normalised_vertices(geometry)[0][geometry.faces].mean(axis=1))
+        classes = card["classes"]
+        if hung_from_top(labels, classes, cut_graph, allowed):
+            prob, labels, level_notes = hang_levels(prob, labels, classes, allowed, geometry, cut_graph, cut)
+            notes += level_notes
+        if lone_halves(labels, classes, allowed):
+            prob, labels, half_notes = pair_halves(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += half_notes
-        if mixes_families(labels, card["classes"]):
-            if centroids is None:
-                centroids = normalised_vertices(geometry)[0][geometry.faces].mean(axis=1)
-            prob, labels, family_notes = one_family(prob, labels, card["classes"], allowed, centroids, cut_graph, cut)
+        # After the halves: a lone level joined to its base may be what makes the front
+        # and back pieces outweigh the gores (a fold model's skirt_2002_001).
+        if mixes_families(labels, classes):
+            prob, labels, family_notes = one_family(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += family_notes
     timings["graphcut"] = time.perf_counter() - t
-    # The confidence is the final data term's: where the gore, band and halves steps
-    # rewrote it, their own confidence (up to 0.9 on a gore, band or half they placed), not the network's.
+    # The confidence is the final data term's: where the gore, band, skirt and halves steps
+    # rewrote it, their own confidence (up to 0.9 on a piece they placed), not the network's.
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:
         notes.append(

@@ -19,18 +19,33 @@ CLASSES = canonical_labels()
 INDEX = {c: i for i, c in enumerate(CLASSES)}
 needs_corpus = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 
-TIER_CLASSES = ["waistband_front", "skirt_front", "skirt_front_0", "skirt_front_1", "skirt_back", "skirt_back_0"]
+TIER_CLASSES = [
+    "waistband_front",
+    "skirt_front",
+    "skirt_front_0",
+    "skirt_front_1",
+    "skirt_back",
+    "skirt_back_0",
+    "waistband_back",
+    "torso_front_left",
+]
+
+
+def _graph(pairs, lengths=None, n=None):
+    """Face pairs sharing edges of the given lengths (1 by default)."""
+    pairs = np.asarray(pairs)
+    n = n or int(pairs.max()) + 1
+    return FacePairs(
+        pairs=pairs,
+        pair_length=np.ones(len(pairs)) if lengths is None else np.asarray(lengths, dtype=float),
+        pair_dihedral=np.zeros(len(pairs)),
+        area=np.ones(n),
+    )
 
 
 def _column(labels):
     """Faces in a column from the waist down, each pair of neighbours sharing an edge of length 1."""
-    n = len(labels)
-    return FacePairs(
-        pairs=np.array([(i, i + 1) for i in range(n - 1)]),
-        pair_length=np.ones(n - 1),
-        pair_dihedral=np.zeros(n - 1),
-        area=np.ones(n),
-    )
+    return _graph([(i, i + 1) for i in range(len(labels) - 1)], n=len(labels))
 
 
 def _argmax_cut(prob, allowed):
@@ -42,24 +57,33 @@ def test_levels_hang_from_the_top_only_without_a_base_above():
     everything = np.arange(len(TIER_CLASSES))
     # waistband, then level 0 and level 1: the front's levels hang from the top.
     hung = np.array([0, 2, 2, 3, 3])
-    assert hung_from_top(hung, TIER_CLASSES, _column(hung), everything) == {1: [2, 3]}
+    assert hung_from_top(hung, TIER_CLASSES, _column(hung), everything) == ["front"]
+    # From a bodice too (a dress).
+    assert hung_from_top(np.array([7, 2, 3]), TIER_CLASSES, _column([7, 2, 3]), everything) == ["front"]
     # With the base between them, or no level at all, or no top piece, or a base the
-    # labels may not use: nothing to move.
+    # labels may not use, or the top piece the other side's: nothing to move.
     for labels, allowed in (
         (np.array([0, 1, 2, 3]), everything),
         (np.array([0, 1, 1]), everything),
         (np.array([2, 2, 3]), everything),
         (hung, np.array([0, 2, 3])),
+        (np.array([6, 2, 3]), everything),
     ):
-        assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == {}
+        assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == []
+    # The waistband (face 0) touches the base (face 1) and the level (face 2): the
+    # longer contact decides; as long, the base holds.
+    labels = np.array([0, 1, 2])
+    for to_base, to_level, expected in ((1.0, 3.0, ["front"]), (3.0, 1.0, []), (2.0, 2.0, [])):
+        graph = _graph([(0, 1), (0, 2), (1, 2)], [to_base, to_level, 1.0])
+        assert hung_from_top(labels, TIER_CLASSES, graph, everything) == expected
 
 
-def test_hung_levels_move_up_one():
+def test_hung_levels_move_up_one_where_no_side_has_tiers_to_copy():
     labels = np.array([0, 2, 2, 3, 3])
     prob = np.full((5, len(TIER_CLASSES)), 0.02)
     prob[np.arange(5), labels] = 0.9
     out, new, notes = hang_levels(
-        prob, labels, TIER_CLASSES, np.arange(len(TIER_CLASSES)), _column(labels), _argmax_cut
+        prob, labels, TIER_CLASSES, np.arange(len(TIER_CLASSES)), None, _column(labels), _argmax_cut
     )
     # Level 0 became the base, level 1 level 0; no probability lost.
     assert new.tolist() == [0, 1, 1, 2, 2]
@@ -113,10 +137,13 @@ def _one_hot(labels: np.ndarray) -> np.ndarray:
 
 
 @needs_corpus
-def test_a_tiered_skirt_whose_front_is_all_level_comes_out_in_one_piece_a_side():
-    """The front's base and level both labelled level 0 (what the shipped model did to
-    skirt_2003_002): the front's level moves up to the base, and the back's level, left
-    alone with no seam line at the gathered tier seam, joins the back's base."""
+@pytest.mark.parametrize("side", ["front", "back"])
+def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
+    """One side's base and level both labelled level 0 (what the shipped model did to
+    skirt_2003_002's front): that side takes the other side's tiers, at the same height
+    above the hem, and comes out as it was (the first tiered corpus skirt, skirt_1004_001,
+    has a shorter front than back: mirrored through the front/back plane instead, its
+    front came out 74 % right)."""
     garment, truth = _tiered_skirt()
     graph = face_pairs(garment)
     everything = np.arange(len(CLASSES))
@@ -124,40 +151,34 @@ def test_a_tiered_skirt_whose_front_is_all_level_comes_out_in_one_piece_a_side()
     def cut(prob, allowed):
         return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
 
-    # The true labels hang nothing from the top.
-    assert hung_from_top(truth, CLASSES, graph, everything) == {}
-    front_all_level = truth.copy()
-    front_all_level[truth == INDEX["skirt_front"]] = INDEX["skirt_front_0"]
-    prob, labels, notes = hang_levels(_one_hot(front_all_level), front_all_level, CLASSES, everything, graph, cut)
-    assert len(notes) == 1
-    assert INDEX["skirt_front_0"] not in labels
-    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
-    _, labels, half_notes = pair_halves(prob, labels, CLASSES, everything, centroids, graph, cut)
-    one_piece = truth.copy()
-    for side in ("front", "back"):
-        one_piece[truth == INDEX[f"skirt_{side}_0"]] = INDEX[f"skirt_{side}"]
-    assert np.mean(labels == one_piece) > 0.995, half_notes
+    assert hung_from_top(truth, CLASSES, graph, everything) == []  # the true labels hang nothing
+    hung = truth.copy()
+    hung[truth == INDEX[f"skirt_{side}"]] = INDEX[f"skirt_{side}_0"]
+    assert np.mean(hung != truth) > 0.05
+    _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
+    assert len(notes) == 1 and "copied from" in notes[0]
+    assert np.mean(labels == truth) > 0.985  # 0.989-0.995
 
 
-def test_gores_in_a_front_and_back_skirt_go_to_the_side_they_lie_on():
-    classes = ["skirt_front", "skirt_back", "skirt_panel_0", "skirt_panel_1", "waistband_front"]
-    # Ten front faces (z = 1) and ten back faces (z = -1); two gore islands, one on each side.
-    centroids = np.array([[x, 0.0, z] for z in (1.0, -1.0) for x in range(10)], dtype=float)
-    labels = np.array([0] * 6 + [2] * 3 + [0] + [1] * 7 + [3] * 2 + [1])
+def test_gores_in_a_front_and_back_skirt_go_to_the_pieces_beside_them():
+    classes = ["skirt_front", "skirt_back", "skirt_panel_0", "skirt_panel_1", "waistband_front", "skirt_back_0"]
+    # Ten front faces (z = 6) and ten back faces (z = 4), the skirt centred off z = 0; a
+    # gore island on the front, and one on the back beside the back's level.
+    centroids = np.array([[x, 0.0, z] for z in (6.0, 4.0) for x in range(10)], dtype=float)
+    labels = np.array([0] * 6 + [2] * 3 + [0] + [1] * 5 + [5] * 2 + [3] * 2 + [5])
     graph = _column(labels)
     prob = np.full((20, len(classes)), 0.01)
     prob[np.arange(20), labels] = 0.9
     assert mixes_families(labels, classes)
     out, new, notes = one_family(prob, labels, classes, np.arange(len(classes)), centroids, graph, _argmax_cut)
-    assert new.tolist() == [0] * 10 + [1] * 10
+    assert new.tolist() == [0] * 10 + [1] * 5 + [5] * 5
     assert np.allclose(out[:, [2, 3]], 0.0) and np.allclose(out.sum(axis=1), 1.0)
     assert len(notes) == 1 and "25 % of a skirt cut as a front and a back to gores" in notes[0]
-    # A gored skirt with a few front and back faces, a skirt without gores, or a
-    # template without a front and back: as they were.
+    # A gored skirt with a few front and back faces, or a skirt without gores: as they were.
     gored = np.array([2] * 9 + [0] + [3] * 9 + [1])
-    for labels_, allowed in ((gored, np.arange(5)), (np.array([0] * 10 + [1] * 10), np.arange(5)), (labels, [1, 2, 3])):
-        _, same, none = one_family(prob, labels_, classes, allowed, centroids, graph, _argmax_cut)
-        assert same is labels_ and none == []
+    for same_labels in (gored, np.array([0] * 10 + [1] * 10)):
+        _, same, none = one_family(prob, same_labels, classes, np.arange(6), centroids, graph, _argmax_cut)
+        assert same is same_labels and none == []
     assert not mixes_families(np.array([0, 1, 4]), classes)
 
 
@@ -189,3 +210,35 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
     _, labels, notes = one_family(_one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
     assert len(notes) == 1
     assert np.mean(labels == truth) > 0.995
+
+
+def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
+    """segment() hands its labels to the levels' step, the halves' and then the families'
+    (each only where its check finds something), and keeps what they return."""
+    from garment_studio.mesh.garment import Garment
+    from garment_studio.segment import halves, skirts
+    from garment_studio.segment.infer import segment
+
+    calls = []
+
+    def spy(name):
+        def step(prob, labels, *args):
+            calls.append(name)
+            return prob, labels, [f"{name} ran"]
+
+        return step
+
+    monkeypatch.setattr(skirts, "hung_from_top", lambda *args: ["front"])
+    monkeypatch.setattr(skirts, "hang_levels", spy("levels"))
+    monkeypatch.setattr(halves, "lone_halves", lambda *args: [(0, 1)])
+    monkeypatch.setattr(halves, "pair_halves", spy("halves"))
+    monkeypatch.setattr(skirts, "mixes_families", lambda *args: True)
+    monkeypatch.setattr(skirts, "one_family", spy("families"))
+    geometry = Garment(vertices=small_sample.vertices, faces=small_sample.faces, units=small_sample.units)
+    result = segment(geometry)
+    assert calls == ["levels", "halves", "families"]
+    assert [n for n in result.notes if n.endswith(" ran")] == ["levels ran", "halves ran", "families ran"]
+    # Without refinement none of them runs.
+    calls.clear()
+    segment(geometry, refine=False)
+    assert calls == []

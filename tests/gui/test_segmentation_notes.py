@@ -68,21 +68,21 @@ def test_lone_band_halves_in_plain_words():
 
 
 # segment.skirts and a lone level's drop, as they word them.
-LEVELS_UP = "the skirt front 0 hung from the top with no skirt front above it: the levels moved up one"
+LEVELS_COPIED = "the skirt front 0 hung from the top, not from the skirt front: its tiers were copied from the back's"
+LEVELS_UP = "the skirt back 0 hung from the top, not from the skirt back: the levels moved up one"
 LEVEL_JOINED = "the skirt back 0 had no skirt front 0 (no seam shows either): its faces went to the skirt back"
+GORES_OFF = "the network gave 25 % of a skirt cut as a front and a back to gores: they went to the pieces beside them"
 
 
-def test_skirt_levels_and_families_in_plain_words():
-    up, joined = core._plain_note(LEVELS_UP), core._plain_note(LEVEL_JOINED)
-    assert up.startswith("The model put the skirt front 0 at the top of the skirt with no skirt front above it")
-    assert "so it is now the skirt front" in up
-    assert joined.startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
-    family = core._plain_note(
-        "the network gave 25 % of a skirt cut as a front and a back to gores: they went to the skirt front and "
-        "the skirt back"
+def test_skirt_pieces_in_plain_words():
+    copied, up, joined, gores = (core._plain_note(n) for n in (LEVELS_COPIED, LEVELS_UP, LEVEL_JOINED, GORES_OFF))
+    assert copied.startswith(
+        "The model hung the skirt front 0 from the top of the skirt instead of from the skirt front"
     )
-    assert family.startswith("The model gave 25 % of the skirt to gores, but more of it is cut as a front and a back")
-    assert "the gores went to the skirt front and the skirt back" in family
+    assert "this side's tiers were copied from the back's (check" in copied
+    assert up.startswith("The model hung the skirt back 0 from the top") and "so it is now the skirt back" in up
+    assert joined.startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
+    assert gores.startswith("The model gave 25 % of the skirt to gores, but more of it is cut as a front and a back")
     # A band's half dropped to the pieces around it is not a level joined to its base.
     assert core._plain_note(HALF_DROPPED).startswith("Dropped the sleeve cuff right back")
 
