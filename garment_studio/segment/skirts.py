@@ -8,8 +8,8 @@ tiered designs, one with a short base over a long level and one with a long base
 over a short level, and the shipped model, trained on the first, gives the
 second's whole front to the level: a level hanging from the waistband with no base
 above it, which no tiered skirt has.  Where the labels hang a side's levels from
-its top piece (its half of the waistband or bodice) more than its base, and the
-other side has a base and levels, the hung side takes the other side's tiers at the
+its top piece (its half of the waistband or bodice), and the other side has a base
+and levels that do not, the hung side takes the other side's tiers at the
 same distance up from the hem: the tiers go round the skirt, and a level is as long
 front and back where the base above it may not be (on the corpus's tiered skirts
 with one side's base and level both labelled level 0, 98.9-99.5 % of the faces come
@@ -38,6 +38,11 @@ import numpy as np
 LEVEL_CLASS = re.compile(r"skirt_(front|back)_(\d+)$")
 FRONT_BACK_CLASS = re.compile(r"skirt_(front|back)(_\d+)?$")
 SIDES = ("front", "back")
+# No level touches the top in a tiered skirt; a level touching it along more than this
+# share of the side's skirt-to-top boundary is no junction's few edges (5 % of a
+# waistband half is about 2 cm).  The shipped model's skirt_2003_002: the front's
+# levels 100 %, the back's 12 % (its base only in the middle of the back).
+HUNG_SHARE = 0.05
 # A face copied from the other side's tiers gets this probability for its class there.
 COPY_CONFIDENCE = 0.9
 
@@ -70,20 +75,19 @@ def _contact(labels, graph, ours, theirs) -> float:
 
 def hung_from_top(labels, classes, cut_graph, allowed) -> list[str]:
     """The sides (``"front"``, ``"back"``) whose levels touch the side's top pieces (its
-    waistband half, its bodice pieces) along more of their boundary than its base does.
-    Only sides whose base is allowed (``allowed``: class indices) count."""
+    waistband half, its bodice pieces) along more than HUNG_SHARE of the boundary the
+    side's skirt pieces share with them.  Only sides whose base is allowed (``allowed``:
+    class indices) count."""
     present = set(np.unique(labels).tolist())
     allowed = set(np.asarray(allowed, dtype=np.int64).tolist())
     out = []
     for side in SIDES:
         base, levels = side_classes(classes, side)
         top = [i for i, c in enumerate(classes) if re.match(rf"(waistband|torso)_{side}", c) and i in present]
-        if (
-            base in allowed
-            and top
-            and _contact(labels, cut_graph, levels, top) > _contact(labels, cut_graph, [base], top)
-        ):
-            out.append(side)
+        if base in allowed and top:
+            level_contact = _contact(labels, cut_graph, levels, top)
+            if level_contact > HUNG_SHARE * (level_contact + _contact(labels, cut_graph, [base], top)):
+                out.append(side)
     return out
 
 

@@ -70,10 +70,10 @@ def test_levels_hang_from_the_top_only_without_a_base_above():
         (np.array([6, 2, 3]), everything),
     ):
         assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == []
-    # The waistband (face 0) touches the base (face 1) and the level (face 2): the
-    # longer contact decides; as long, the base holds.
+    # The waistband (face 0) touches the base (face 1) and the level (face 2): a level
+    # touching it along more than HUNG_SHARE of the two together hangs from it.
     labels = np.array([0, 1, 2])
-    for to_base, to_level, expected in ((1.0, 3.0, ["front"]), (3.0, 1.0, []), (2.0, 2.0, [])):
+    for to_base, to_level, expected in ((1.0, 3.0, ["front"]), (9.0, 1.0, ["front"]), (19.0, 1.0, []), (1.0, 0.0, [])):
         graph = _graph([(0, 1), (0, 2), (1, 2)], [to_base, to_level, 1.0])
         assert hung_from_top(labels, TIER_CLASSES, graph, everything) == expected
 
