@@ -415,9 +415,9 @@ _NOTE_WORDS = (
         "copied from the {3}'s (check the tier seams in the 3D view).",
     ),
     (
-        r"the (.+?) hung from the top, not from the (.+?): the levels moved up one",
-        "The model hung the {1} from the top of the skirt instead of from the {2}: the tiers moved up one, so it "
-        "is now the {2} (check the tier seams in the 3D view).",
+        r"the (.+?) hung from the top, not from the (.+?): its tiers were spaced evenly up the skirt",
+        "The model hung the {1} from the top of the skirt instead of from the {2}, and no seam of the mesh shows "
+        "where the tiers meet: they were spaced evenly up the skirt (move the tier seams in the 3D view).",
     ),
     (
         r"the (.+?) had no (.+?) \((?:no seam shows either|the mesh shows no seams to tell)\): "

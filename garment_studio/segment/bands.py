@@ -77,7 +77,7 @@ class BandRecount:
     region: np.ndarray  # (m,) bool, the legs recounted
 
 
-def _boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(face, loop, length)`` of every mesh boundary edge: the face it belongs to, which
     boundary loop (connected chain of boundary edges) it is on, and its length."""
     import scipy.sparse as sp
@@ -97,7 +97,7 @@ def _boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     return np.flatnonzero(on) // 3, vertex_loop[ends[:, 0]], length
 
 
-def _hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
+def hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
     """Faces of ``region`` on its hem: the boundary loop (of at least MINOR_LOOP of the
     boundary's length, not touched by ``other``) that it runs along HEM_SHARE or more of."""
     edge_face, edge_loop, length = boundary
@@ -204,13 +204,13 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         return None
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
-    boundary = _boundary_edges(V, garment.faces)
+    boundary = boundary_edges(V, garment.faces)
     pairs = graph.pairs
     a, b = pairs[:, 0], pairs[:, 1]
     legs = {}
     for side, other in zip(SIDES, SIDES[::-1], strict=True):
         region = leg_of[side]
-        hem = _hem_faces(boundary, region, leg_of[other])
+        hem = hem_faces(boundary, region, leg_of[other])
         if not len(hem):
             return None
         dist = np.full(len(labels), np.inf)

@@ -14,8 +14,8 @@ same distance up from the hem: the tiers go round the skirt, and a level is as l
 front and back where the base above it may not be (on the corpus's tiered skirts
 with one side's base and level both labelled level 0, 98.9-99.5 % of the faces come
 out right; mirrored front to back instead, 74 % on the asymmetric one).  Otherwise
-(both sides hang, or the other has no tiers) the side's levels move up one: the base
-takes level 0's probability, level k level k+1's (:func:`hang_levels`).  The tier
+(both sides hang, or the other has no tiers) the tier seams go evenly up the side
+from the hem, the guess nearest on average (see :func:`_tiers_evenly`).  The tier
 seam is usually gathered and shows no seam line, so the boundary between the tiers
 stays the labels'; a level left on one side only goes through segment.halves like a
 band's lone half, and joins the piece it hangs from when dropped.
@@ -43,7 +43,7 @@ SIDES = ("front", "back")
 # waistband half is about 2 cm).  The shipped model's skirt_2003_002: the front's
 # levels 100 %, the back's 12 % (its base only in the middle of the back).
 HUNG_SHARE = 0.05
-# A face copied from the other side's tiers gets this probability for its class there.
+# A face whose tier is copied or spaced gets this probability for its class there.
 COPY_CONFIDENCE = 0.9
 
 
@@ -91,6 +91,24 @@ def hung_from_top(labels, classes, cut_graph, allowed) -> list[str]:
     return out
 
 
+def _height_above_hem(garment, cut_graph, skirt) -> np.ndarray | None:
+    """(m,) the surface distance of every ``skirt`` face (bool) from the skirt's hem (the
+    mesh boundary loop the skirt runs along; faces it does not reach at the largest
+    distance found, other faces inf), or None where the skirt has no hem."""
+    from garment_studio.segment.bands import boundary_edges, hem_faces
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import region_distances
+
+    V = normalised_vertices(garment)[0]
+    hem = hem_faces(boundary_edges(V, garment.faces), skirt, np.zeros_like(skirt))
+    if not len(hem):
+        return None
+    rows, dist = region_distances(V[garment.faces].mean(axis=1), skirt, cut_graph.pairs, [hem])
+    up = np.full(len(skirt), np.inf)
+    up[rows] = np.where(np.isfinite(dist[0]), dist[0], np.max(dist[0][np.isfinite(dist[0])], initial=0.0))
+    return up
+
+
 def _tiers_across(labels, garment, cut_graph, faces, others) -> np.ndarray:
     """The labels of the ``others`` faces (bool) at the places of the ``faces`` (bool) on
     the other side of the skirt: the same distance across the body and the same surface
@@ -99,34 +117,42 @@ def _tiers_across(labels, garment, cut_graph, faces, others) -> np.ndarray:
     mid-plane where the skirt has no hem the two share."""
     from scipy.spatial import cKDTree
 
-    from garment_studio.segment.bands import _boundary_edges, _hem_faces
     from garment_studio.segment.features import normalised_vertices
-    from garment_studio.segment.gores import region_distances
 
-    V = normalised_vertices(garment)[0]
-    centroids = V[garment.faces].mean(axis=1)
-    skirt = faces | others
-    hem = _hem_faces(_boundary_edges(V, garment.faces), skirt, np.zeros_like(skirt))
-    if len(hem):
-        rows, dist = region_distances(centroids, skirt, cut_graph.pairs, [hem])
-        up = np.full(len(labels), np.inf)
-        up[rows] = dist[0]
-        up[~np.isfinite(up)] = np.max(up[np.isfinite(up)], initial=0.0)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    up = _height_above_hem(garment, cut_graph, faces | others)
+    if up is not None:
         key = np.c_[centroids[:, 0], up]
     else:
-        z = centroids[skirt, 2]
+        z = centroids[faces | others, 2]
         key = centroids.copy()
         key[faces, 2] = (z.min() + z.max()) - key[faces, 2]
     rows = np.flatnonzero(others)
     return labels[rows[cKDTree(key[rows]).query(key[faces])[1]]]
 
 
+def _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels) -> np.ndarray:
+    """The classes of the ``faces`` (bool) of a side whose tiers nothing shows: the side's
+    height above the hem of the ``skirt`` (bool, both sides) in equal parts, the lowest the lowest level the labels have,
+    the highest the base (GarmentCode draws a tiered skirt's base length uniformly from
+    20 to 80 % of the skirt's: halfway is the guess nearest on average, 75 % of a skirt
+    right against 50 % for calling it all base or all level)."""
+    had = [c for c in levels if np.isin(c, labels[faces])]
+    tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
+    up = _height_above_hem(garment, cut_graph, skirt)
+    if up is None:
+        return np.full(int(faces.sum()), base)
+    height = up[faces]
+    part = np.minimum((height / max(float(height.max()), 1e-12) * len(tiers)).astype(np.int64), len(tiers) - 1)
+    return np.asarray(tiers)[part]
+
+
 def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     """``(prob, labels, notes)`` with the levels of the sides that hang from the top
     (:func:`hung_from_top`) put back below a base, and the graph cut ``cut(prob,
     allowed)`` run again: copied from the other side's tiers (:func:`_tiers_across`) where
-    that side has a base and levels; otherwise moved up one.  ``garment`` the mesh the
-    labels label."""
+    that side has a base and levels that do not hang; otherwise spaced evenly up the side
+    (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
     from garment_studio.pattern.labels import display_name
 
     hung = hung_from_top(labels, classes, cut_graph, allowed)
@@ -134,31 +160,33 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
         return prob, labels, []
     prob = np.array(prob, dtype=np.float64, copy=True)
     present = set(np.unique(labels).tolist())
+    allowed_set = set(np.asarray(allowed, dtype=np.int64).tolist())
     notes = []
     for side in hung:
         base, levels = side_classes(classes, side)
         other = "back" if side == "front" else "front"
         other_base, other_levels = side_classes(classes, other)
-        hung_note = (
-            f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
-        )
+        faces = np.isin(labels, [base, *levels])
+        said = f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
         if other not in hung and other_base in present and present & set(other_levels):
-            faces = np.isin(labels, [base, *levels])
             copied = _tiers_across(labels, garment, cut_graph, faces, np.isin(labels, [other_base, *other_levels]))
-            # The other side's class k is this side's class k.
-            to_ours = dict(zip([other_base, *other_levels], [base, *levels], strict=True))
-            rows = np.flatnonzero(faces)
-            ours = np.array([to_ours[int(c)] for c in copied])
-            side_cols = [base, *levels]
-            mass = prob[np.ix_(rows, side_cols)].sum(axis=1)
-            prob[np.ix_(rows, side_cols)] = (1.0 - COPY_CONFIDENCE) / len(side_cols) * mass[:, None]
-            prob[rows, ours] += COPY_CONFIDENCE * mass
-            notes.append(f"{hung_note}: its tiers were copied from the {other}'s")
+            # The other side's level k is this side's level k (its last allowed where it
+            # has fewer, its base where none is).
+            mine = [c for c in levels if c in allowed_set] or [base]
+            ours = {other_base: base} | {c: mine[min(k, len(mine) - 1)] for k, c in enumerate(other_levels)}
+            target = np.array([ours[int(c)] for c in copied])
+            notes.append(f"{said}: its tiers were copied from the {other}'s")
         else:
-            prob[:, base] += prob[:, levels[0]]
-            prob[:, levels[:-1]] = prob[:, levels[1:]]
-            prob[:, levels[-1]] = 0.0
-            notes.append(f"{hung_note}: the levels moved up one")
+            skirt = np.isin(
+                labels, [*side_classes(classes, "front")[1], *side_classes(classes, "back")[1], base, other_base]
+            )
+            target = _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels)
+            notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
+        rows = np.flatnonzero(faces)
+        columns = [c for c in (base, *levels) if c in allowed_set]
+        mass = prob[np.ix_(rows, columns)].sum(axis=1)
+        prob[np.ix_(rows, columns)] = (1.0 - COPY_CONFIDENCE) / len(columns) * mass[:, None]
+        prob[rows, target] += COPY_CONFIDENCE * mass
     return prob, cut(prob, allowed), notes
 
 
@@ -188,20 +216,24 @@ def one_family(prob, labels, classes, allowed, centroids, cut_graph, cut):
     in_gores, in_front_back = np.isin(labels, gores), np.isin(labels, front_back)
     if not in_gores.any() or area[in_front_back].sum() <= area[in_gores].sum():
         return prob, labels, []
-    # A face's gore probability goes to its side of the skirt's front/back mid-plane (the
-    # nearest front or back piece may be across the skirt, where the network gave most
-    # of one side to gores), to the nearest of that side's pieces, base or level.
+    # A face's gore probability goes to its own piece where it is a front or back piece's,
+    # else to its side of the skirt's front/back mid-plane (the nearest front or back
+    # piece may be across the skirt, where the network gave most of one side to gores),
+    # to the nearest of that side's pieces, base or level.
     z = centroids[:, 2]
     mid = 0.5 * (z[in_gores | in_front_back].min() + z[in_gores | in_front_back].max())
-    prob = np.array(prob, dtype=np.float64, copy=True)
+    target = np.where(in_front_back, labels, -1)
     for side, here in (("front", z > mid), ("back", z <= mid)):
         base, levels = side_classes(classes, side)
-        rows = np.flatnonzero(here)  # every face's gore probability, not only the gores' faces
+        rows = np.flatnonzero(here & ~in_front_back)
         keep = np.flatnonzero(np.isin(labels, [base, *levels]))
-        if not len(rows) or (not len(keep) and base < 0):
-            continue
-        nearest = labels[keep[cKDTree(centroids[keep]).query(centroids[rows])[1]]] if len(keep) else base
-        prob[rows, nearest] += prob[np.ix_(rows, gores)].sum(axis=1)
+        if len(keep):
+            target[rows] = labels[keep[cKDTree(centroids[keep]).query(centroids[rows])[1]]]
+        elif base >= 0:
+            target[rows] = base
+    rows = np.flatnonzero(target >= 0)
+    prob = np.array(prob, dtype=np.float64, copy=True)
+    prob[rows, target[rows]] += prob[np.ix_(rows, gores)].sum(axis=1)
     share = 100 * area[in_gores].sum() / area[in_gores | in_front_back].sum()
     prob, allowed = without_classes(prob, gores, allowed)
     note = f"the network gave {share:.0f} % of a skirt cut as a front and a back to gores: they went to the pieces beside them"

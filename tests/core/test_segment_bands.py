@@ -133,19 +133,19 @@ def _relabelled_ends(garment, truth, band, lower, upper):
     """``truth`` with each leg's end relabelled: the lower half of its true ``band`` as the
     ``lower`` band, the upper half and as tall a strip of the leg above it as the ``upper``
     band (``"cuff"`` or ``"flare"``, front to front)."""
-    from garment_studio.segment.bands import _boundary_edges, _hem_faces
+    from garment_studio.segment.bands import boundary_edges, hem_faces
     from garment_studio.segment.features import normalised_vertices
     from garment_studio.segment.gores import region_distances
 
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
     graph = face_pairs(garment)
-    boundary = _boundary_edges(V, garment.faces)
+    boundary = boundary_edges(V, garment.faces)
     leg_of = {s: np.isin(truth, [INDEX[c] for v in leg_classes(s).values() for c in v]) for s in SIDES}
     out = truth.copy()
     for side, other in zip(SIDES, SIDES[::-1], strict=True):
         names = {k: [INDEX[c] for c in v] for k, v in leg_classes(side).items()}
-        hem = _hem_faces(boundary, leg_of[side], leg_of[other])
+        hem = hem_faces(boundary, leg_of[side], leg_of[other])
         rows, dist = region_distances(centroids, leg_of[side], graph.pairs, [hem])
         top = float(np.max(dist[0][np.isin(truth[rows], names[band])]))
         for k in (0, 1):  # front, back

@@ -7,7 +7,7 @@ import pytest
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
-from garment_studio.segment.bands import _boundary_edges, _hem_faces
+from garment_studio.segment.bands import boundary_edges, hem_faces
 from garment_studio.segment.features import FacePairs, face_pairs, normalised_vertices
 from garment_studio.segment.gores import region_distances
 from garment_studio.segment.graphcut import refine
@@ -161,11 +161,11 @@ def test_a_phantom_back_cuff_is_dropped():
     graph = face_pairs(garment)
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
-    boundary = _boundary_edges(V, garment.faces)
+    boundary = boundary_edges(V, garment.faces)
     phantom = truth.copy()
     for side in ("left", "right"):
         sleeve = np.isin(truth, [INDEX[f"sleeve_{side}_front"], INDEX[f"sleeve_{side}_back"]])
-        hem = _hem_faces(boundary, sleeve, np.zeros_like(sleeve))
+        hem = hem_faces(boundary, sleeve, np.zeros_like(sleeve))
         assert len(hem), side
         rows, dist = region_distances(centroids, sleeve, graph.pairs, [hem])
         near_hem = rows[dist[0] < 0.25 * np.max(dist[0][np.isfinite(dist[0])])]

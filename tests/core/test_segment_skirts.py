@@ -78,18 +78,47 @@ def test_levels_hang_from_the_top_only_without_a_base_above():
         assert hung_from_top(labels, TIER_CLASSES, graph, everything) == expected
 
 
-def test_hung_levels_move_up_one_where_no_side_has_tiers_to_copy():
-    labels = np.array([0, 2, 2, 3, 3])
-    prob = np.full((5, len(TIER_CLASSES)), 0.02)
-    prob[np.arange(5), labels] = 0.9
-    out, new, notes = hang_levels(
-        prob, labels, TIER_CLASSES, np.arange(len(TIER_CLASSES)), None, _column(labels), _argmax_cut
+def test_a_side_hung_from_the_top_takes_the_other_sides_tiers(tiered_tube):
+    garment, graph, labels, y = tiered_tube("level", "tiers")
+    assert hung_from_top(labels, CLASSES, graph, np.arange(len(CLASSES))) == ["front"]
+    prob, new, notes = hang_levels(
+        tiered_tube.prob(labels), labels, CLASSES, np.arange(len(CLASSES)), garment, graph, _argmax_cut
     )
-    # Level 0 became the base, level 1 level 0; no probability lost.
-    assert new.tolist() == [0, 1, 1, 2, 2]
-    assert np.allclose(out.sum(axis=1), prob.sum(axis=1))
-    assert np.allclose(out[:, 3], 0.0)
-    assert len(notes) == 1 and "moved up one" in notes[0]
+    front = np.asarray(garment.labels) == 0
+    x = garment.vertices[garment.faces].mean(axis=1)[:, 0]
+    expected = np.where(y > 40 + 0.5 * x, INDEX["skirt_front"], INDEX["skirt_front_0"])  # across the body too
+    assert np.mean(new[front & (y < 55)] == expected[front & (y < 55)]) > 0.97
+    assert np.array_equal(new[~front], labels[~front])
+    assert np.allclose(prob.sum(axis=1), 1.0)
+    assert notes == [
+        "the skirt front 0 hung from the top, not from the skirt front: its tiers were copied from the back's"
+    ]
+
+
+def test_sides_both_hung_from_the_top_get_their_tiers_evenly_up_the_skirt(tiered_tube):
+    garment, graph, labels, y = tiered_tube("level", "level")
+    assert hung_from_top(labels, CLASSES, graph, np.arange(len(CLASSES))) == ["front", "back"]
+    # Only the skirt's front and back and their first level allowed (the shipped card's skirt).
+    allowed = np.array(
+        [
+            INDEX[c]
+            for c in ("waistband_front", "waistband_back", "skirt_front", "skirt_back", "skirt_front_0", "skirt_back_0")
+        ]
+    )
+    prob, new, notes = hang_levels(tiered_tube.prob(labels), labels, CLASSES, allowed, garment, graph, _argmax_cut)
+    skirt = y < 55
+    for k, side in enumerate(("front", "back")):
+        on = (np.asarray(garment.labels) == k) & skirt
+        expected = np.where(y > 27.5, INDEX[f"skirt_{side}"], INDEX[f"skirt_{side}_0"])  # halfway up the 55
+        assert np.mean(new[on] == expected[on]) > 0.95
+    assert np.isin(new, allowed).all()
+    assert np.allclose(prob[:, np.setdiff1d(np.arange(len(CLASSES)), allowed)][skirt], 0.1 / len(CLASSES))
+    assert len(notes) == 2 and all("spaced evenly up the skirt" in n for n in notes)
+    # A side whose base holds only part of the top hangs too, and is no side to copy from.
+    garment, graph, labels, y = tiered_tube("level", "middle")
+    assert hung_from_top(labels, CLASSES, graph, np.arange(len(CLASSES))) == ["front", "back"]
+    _, _, notes = hang_levels(tiered_tube.prob(labels), labels, CLASSES, allowed, garment, graph, _argmax_cut)
+    assert len(notes) == 2 and all("spaced evenly up the skirt" in n for n in notes)
 
 
 def test_a_level_hangs_from_the_level_above_or_the_base():
@@ -139,11 +168,11 @@ def _one_hot(labels: np.ndarray) -> np.ndarray:
 @needs_corpus
 @pytest.mark.parametrize("side", ["front", "back"])
 def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
-    """One side's base and level both labelled level 0 (what the shipped model did to
-    skirt_2003_002's front): that side takes the other side's tiers, at the same height
-    above the hem, and comes out as it was (the first tiered corpus skirt, skirt_1004_001,
-    has a shorter front than back: mirrored through the front/back plane instead, its
-    front came out 74 % right)."""
+    """One side's base and level both labelled level 0: that side takes the other side's
+    tiers, at the same height above the hem, and comes out as it was (the first tiered
+    corpus skirt, skirt_1004_001, has a shorter front than back: mirrored through the
+    front/back plane instead, its front came out 74 % right).  Both sides so labelled,
+    their tiers go evenly up the skirt: nearer the truth than all level (or all base, 31 %)."""
     garment, truth = _tiered_skirt()
     graph = face_pairs(garment)
     everything = np.arange(len(CLASSES))
@@ -158,6 +187,11 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
     assert len(notes) == 1 and "copied from" in notes[0]
     assert np.mean(labels == truth) > 0.985  # 0.989-0.995
+    other = "back" if side == "front" else "front"
+    hung[truth == INDEX[f"skirt_{other}"]] = INDEX[f"skirt_{other}_0"]
+    _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
+    assert len(notes) == 2 and all("spaced evenly" in n for n in notes)
+    assert np.mean(labels == truth) > max(0.93, np.mean(hung == truth) + 0.1)  # skirt_1004_001: 0.74 -> 0.95
 
 
 def test_gores_in_a_front_and_back_skirt_go_to_the_pieces_beside_them():
@@ -170,6 +204,10 @@ def test_gores_in_a_front_and_back_skirt_go_to_the_pieces_beside_them():
     prob = np.full((20, len(classes)), 0.01)
     prob[np.arange(20), labels] = 0.9
     assert mixes_families(labels, classes)
+    # A back face just past the mid-plane (its side seam bulging forward), much of it gore
+    # by the network: its gore probability stays with its own piece.
+    centroids[10, 2] = 5.2
+    prob[10] = [0.04, 0.4, 0.45, 0.03, 0.04, 0.04]
     out, new, notes = one_family(prob, labels, classes, np.arange(len(classes)), centroids, graph, _argmax_cut)
     assert new.tolist() == [0] * 10 + [1] * 5 + [5] * 5
     assert np.allclose(out[:, [2, 3]], 0.0) and np.allclose(out.sum(axis=1), 1.0)

@@ -67,22 +67,35 @@ def test_lone_band_halves_in_plain_words():
     assert no_seams.startswith("Dropped the collar left back") and "the mesh has no seams to tell by" in no_seams
 
 
-# segment.skirts and a lone level's drop, as they word them.
-LEVELS_COPIED = "the skirt front 0 hung from the top, not from the skirt front: its tiers were copied from the back's"
-LEVELS_UP = "the skirt back 0 hung from the top, not from the skirt back: the levels moved up one"
-LEVEL_JOINED = "the skirt back 0 had no skirt front 0 (no seam shows either): its faces went to the skirt back"
-GORES_OFF = "the network gave 25 % of a skirt cut as a front and a back to gores: they went to the pieces beside them"
+def test_skirt_pieces_in_plain_words(tiered_tube):
+    """The notes segment.skirts and segment.halves write, as they write them, reworded."""
+    from garment_studio.pattern.labels import canonical_labels
+    from garment_studio.segment.halves import pair_halves
+    from garment_studio.segment.skirts import hang_levels, one_family
 
+    def argmax_cut(prob, allowed):
+        return np.asarray(allowed)[np.argmax(prob[:, allowed], axis=1)]
 
-def test_skirt_pieces_in_plain_words():
-    copied, up, joined, gores = (core._plain_note(n) for n in (LEVELS_COPIED, LEVELS_UP, LEVEL_JOINED, GORES_OFF))
-    assert copied.startswith(
+    classes = canonical_labels()
+    everything = np.arange(len(classes))
+    garment, graph, labels, _ = tiered_tube("level", "tiers")
+    (copied,) = hang_levels(tiered_tube.prob(labels), labels, classes, everything, garment, graph, argmax_cut)[2]
+    garment, graph, labels, _ = tiered_tube("level", "level")
+    spaced, _ = hang_levels(tiered_tube.prob(labels), labels, classes, everything, garment, graph, argmax_cut)[2]
+    # A lone back level (the tube shows no seam lines), and gores on a front and back skirt.
+    centroids = garment.vertices[garment.faces].mean(axis=1)
+    lone = np.where(labels == classes.index("skirt_front_0"), classes.index("skirt_front"), labels)
+    (joined,) = pair_halves(tiered_tube.prob(lone), lone, classes, everything, centroids, graph, argmax_cut)[2]
+    gored = np.where(centroids[:, 1] < 10, classes.index("skirt_panel_0"), lone)
+    (gores,) = one_family(tiered_tube.prob(gored), gored, classes, everything, centroids, graph, argmax_cut)[2]
+    words = [core._plain_note(n) for n in (copied, spaced, joined, gores)]
+    assert words[0].startswith(
         "The model hung the skirt front 0 from the top of the skirt instead of from the skirt front"
     )
-    assert "this side's tiers were copied from the back's (check" in copied
-    assert up.startswith("The model hung the skirt back 0 from the top") and "so it is now the skirt back" in up
-    assert joined.startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
-    assert gores.startswith("The model gave 25 % of the skirt to gores, but more of it is cut as a front and a back")
+    assert "this side's tiers were copied from the back's" in words[0]
+    assert "they were spaced evenly up the skirt" in words[1]
+    assert words[2].startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
+    assert words[3].startswith("The model gave") and "the gores went to the pieces beside them" in words[3]
     # A band's half dropped to the pieces around it is not a level joined to its base.
     assert core._plain_note(HALF_DROPPED).startswith("Dropped the sleeve cuff right back")
 
