@@ -6,8 +6,8 @@ to the waistband or the bodice, and levels below it (``skirt_front_0``,
 ``skirt_front_1``, ...), each sewn to the hem of the one above.  The corpus has two
 tiered designs, one with a short base over a long level and one with a long base
 over a short level, and the shipped model, trained on the first, gives the
-second's whole front to the level: a level hanging from the waistband with no base
-above it, which no tiered skirt has.  Where the labels hang a side's levels from
+second's whole front to the level and the back's sides too: levels hanging from the
+waistband, which no tiered skirt has.  Where the labels hang a side's levels from
 its top piece (its half of the waistband or bodice), and the other side has a base
 and levels that do not, the hung side takes the other side's tiers at the
 same distance up from the hem: the tiers go round the skirt, and a level is as long
@@ -133,10 +133,10 @@ def _tiers_across(labels, garment, cut_graph, faces, others) -> np.ndarray:
 
 def _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels) -> np.ndarray:
     """The classes of the ``faces`` (bool) of a side whose tiers nothing shows: the side's
-    height above the hem of the ``skirt`` (bool, both sides) in equal parts, the lowest the lowest level the labels have,
-    the highest the base (GarmentCode draws a tiered skirt's base length uniformly from
-    20 to 80 % of the skirt's: halfway is the guess nearest on average, 75 % of a skirt
-    right against 50 % for calling it all base or all level)."""
+    height above the hem of the ``skirt`` (bool, both sides) in equal parts, the lowest
+    the lowest level the labels have, the highest the base.  GarmentCode puts a tiered
+    skirt's tier seam anywhere from 20 to 80 % of the way down: halfway is off by 15 %
+    of the length on average, calling it all base or all level by 50 %."""
     had = [c for c in levels if np.isin(c, labels[faces])]
     tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
     up = _height_above_hem(garment, cut_graph, skirt)
@@ -177,9 +177,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             target = np.array([ours[int(c)] for c in copied])
             notes.append(f"{said}: its tiers were copied from the {other}'s")
         else:
-            skirt = np.isin(
-                labels, [*side_classes(classes, "front")[1], *side_classes(classes, "back")[1], base, other_base]
-            )
+            skirt = np.isin(labels, [base, *levels, other_base, *other_levels])
             target = _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels)
             notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
         rows = np.flatnonzero(faces)
