@@ -53,7 +53,7 @@ def _argmax_cut(prob, allowed):
     return allowed[np.argmax(prob[:, allowed], axis=1)]
 
 
-def test_levels_hang_from_the_top_only_without_a_base_above():
+def test_levels_hang_from_the_top_where_they_touch_it():
     everything = np.arange(len(TIER_CLASSES))
     # waistband, then level 0 and level 1: the front's levels hang from the top.
     hung = np.array([0, 2, 2, 3, 3])
