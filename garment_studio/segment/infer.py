@@ -458,7 +458,7 @@ def segment_garment(
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.graphcut import refine as graph_cut
     from garment_studio.segment.halves import lone_halves, pair_halves
-    from garment_studio.segment.skirts import hang_levels, hung_from_top, mixes_families, one_family
+    from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -560,9 +560,8 @@ def segment_garment(
         # Face centroids only where a step needs them (12 ms at 28k faces).
         centroids = cache(lambda: normalised_vertices(geometry)[0][geometry.faces].mean(axis=1))
         classes = card["classes"]
-        if hung_from_top(labels, classes, cut_graph, allowed):
-            prob, labels, level_notes = hang_levels(prob, labels, classes, allowed, geometry, cut_graph, cut)
-            notes += level_notes
+        prob, labels, level_notes = hang_levels(prob, labels, classes, allowed, geometry, cut_graph, cut)
+        notes += level_notes
         if lone_halves(labels, classes, allowed):
             prob, labels, half_notes = pair_halves(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += half_notes

@@ -91,36 +91,31 @@ def hung_from_top(labels, classes, cut_graph, allowed) -> list[str]:
     return out
 
 
-def _height_above_hem(garment, cut_graph, skirt) -> np.ndarray | None:
+def _height_above_hem(vertices, faces, cut_graph, skirt) -> np.ndarray | None:
     """(m,) the surface distance of every ``skirt`` face (bool) from the skirt's hem (the
     mesh boundary loop the skirt runs along; faces it does not reach at the largest
-    distance found, other faces inf), or None where the skirt has no hem."""
+    distance found, other faces inf), or None where the skirt has no hem.  ``vertices``
+    in the garment frame, ``faces`` (m, 3)."""
     from garment_studio.segment.bands import boundary_edges, hem_faces
-    from garment_studio.segment.features import normalised_vertices
     from garment_studio.segment.gores import region_distances
 
-    V = normalised_vertices(garment)[0]
-    hem = hem_faces(boundary_edges(V, garment.faces), skirt, np.zeros_like(skirt))
+    hem = hem_faces(boundary_edges(vertices, faces), skirt, np.zeros_like(skirt))
     if not len(hem):
         return None
-    rows, dist = region_distances(V[garment.faces].mean(axis=1), skirt, cut_graph.pairs, [hem])
+    rows, dist = region_distances(vertices[faces].mean(axis=1), skirt, cut_graph.pairs, [hem])
     up = np.full(len(skirt), np.inf)
     up[rows] = np.where(np.isfinite(dist[0]), dist[0], np.max(dist[0][np.isfinite(dist[0])], initial=0.0))
     return up
 
 
-def _tiers_across(labels, garment, cut_graph, faces, others) -> np.ndarray:
+def _tiers_across(labels, centroids, up, faces, others) -> np.ndarray:
     """The labels of the ``others`` faces (bool) at the places of the ``faces`` (bool) on
     the other side of the skirt: the same distance across the body and the same surface
-    distance up from the hem (a level is as long front and back; the base above it may
-    not be, as an asymmetric skirt's), or the nearest mirror image through the front/back
-    mid-plane where the skirt has no hem the two share."""
+    distance ``up`` from the hem (:func:`_height_above_hem`; a level is as long front and
+    back, the base above it may not be, as an asymmetric skirt's), or the nearest mirror
+    image through the front/back mid-plane where the skirt has no hem (``up`` None)."""
     from scipy.spatial import cKDTree
 
-    from garment_studio.segment.features import normalised_vertices
-
-    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
-    up = _height_above_hem(garment, cut_graph, faces | others)
     if up is not None:
         key = np.c_[centroids[:, 0], up]
     else:
@@ -131,15 +126,15 @@ def _tiers_across(labels, garment, cut_graph, faces, others) -> np.ndarray:
     return labels[rows[cKDTree(key[rows]).query(key[faces])[1]]]
 
 
-def _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels) -> np.ndarray:
+def _tiers_evenly(labels, up, faces, base, levels) -> np.ndarray:
     """The classes of the ``faces`` (bool) of a side whose tiers nothing shows: the side's
-    height above the hem of the ``skirt`` (bool, both sides) in equal parts, the lowest
-    the lowest level the labels have, the highest the base.  GarmentCode puts a tiered
-    skirt's tier seam anywhere from 20 to 80 % of the way down: halfway is off by 15 %
-    of the length on average, calling it all base or all level by 50 %."""
+    height ``up`` above the hem (:func:`_height_above_hem`; all base where None) in equal
+    parts, the lowest the lowest level the labels have, the highest the base.
+    GarmentCode puts a tiered skirt's tier seam anywhere from 20 to 80 % of the way
+    down: halfway is off by 15 % of the length on average, calling it all base or all
+    level by 50 %."""
     had = [c for c in levels if np.isin(c, labels[faces])]
     tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
-    up = _height_above_hem(garment, cut_graph, skirt)
     if up is None:
         return np.full(int(faces.sum()), base)
     height = up[faces]
@@ -154,6 +149,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     that side has a base and levels that do not hang; otherwise spaced evenly up the side
     (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
     from garment_studio.pattern.labels import display_name
+    from garment_studio.segment.features import normalised_vertices
 
     hung = hung_from_top(labels, classes, cut_graph, allowed)
     if not hung:
@@ -161,15 +157,20 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     prob = np.array(prob, dtype=np.float64, copy=True)
     present = set(np.unique(labels).tolist())
     allowed_set = set(np.asarray(allowed, dtype=np.int64).tolist())
+    pieces = {side: side_classes(classes, side) for side in SIDES}
+    on_side = {side: np.isin(labels, [base, *levels]) for side, (base, levels) in pieces.items()}
+    # The labels do not change until the cut at the end: one height for both sides.
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    up = _height_above_hem(V, garment.faces, cut_graph, on_side["front"] | on_side["back"])
     notes = []
     for side in hung:
-        base, levels = side_classes(classes, side)
         other = "back" if side == "front" else "front"
-        other_base, other_levels = side_classes(classes, other)
-        faces = np.isin(labels, [base, *levels])
+        (base, levels), (other_base, other_levels) = pieces[side], pieces[other]
+        faces = on_side[side]
         said = f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
         if other not in hung and other_base in present and present & set(other_levels):
-            copied = _tiers_across(labels, garment, cut_graph, faces, np.isin(labels, [other_base, *other_levels]))
+            copied = _tiers_across(labels, centroids, up, faces, on_side[other])
             # The other side's level k is this side's level k (its last allowed where it
             # has fewer, its base where none is).
             mine = [c for c in levels if c in allowed_set] or [base]
@@ -177,8 +178,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             target = np.array([ours[int(c)] for c in copied])
             notes.append(f"{said}: its tiers were copied from the {other}'s")
         else:
-            skirt = np.isin(labels, [base, *levels, other_base, *other_levels])
-            target = _tiers_evenly(labels, garment, cut_graph, faces, skirt, base, levels)
+            target = _tiers_evenly(labels, up, faces, base, levels)
             notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
         rows = np.flatnonzero(faces)
         columns = [c for c in (base, *levels) if c in allowed_set]

@@ -252,7 +252,7 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
 
 def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     """segment() hands its labels to the levels' step, the halves' and then the families'
-    (each only where its check finds something), and keeps what they return."""
+    (the last two only where their checks find something), and keeps what they return."""
     from garment_studio.mesh.garment import Garment
     from garment_studio.segment import halves, skirts
     from garment_studio.segment.infer import segment
@@ -266,7 +266,6 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
 
         return step
 
-    monkeypatch.setattr(skirts, "hung_from_top", lambda *args: ["front"])
     monkeypatch.setattr(skirts, "hang_levels", spy("levels"))
     monkeypatch.setattr(halves, "lone_halves", lambda *args: [(0, 1)])
     monkeypatch.setattr(halves, "pair_halves", spy("halves"))
