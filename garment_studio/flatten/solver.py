@@ -69,6 +69,7 @@ import scipy.sparse as sp
 
 from garment_studio.flatten import bspline
 from garment_studio.flatten.prior import FLAT_ACROSS_UP, horizontal_stretch
+from garment_studio.pattern.labels import mirror_label
 
 # A boundary deviation of REF_FRACTION * sqrt(panel area) costs as much as a
 # unit strain over the whole panel: stiff, because pattern makers measure
@@ -230,6 +231,12 @@ PIN_STIFFNESS = 1e4
 # / 300k faces flattened in 9 / 40 s (1.7 GB at 300k), but at 1.2M faces the
 # factorisation ran past 6 minutes.  Beyond this many faces prepare refuses.
 MAX_FACES = 500_000
+# A centre line at least this share of the outline sets the grain alone (_template_turn).
+# Measured on the corpus (pieces more than 5 degrees off their true grain, of 235):
+# 26 without, 25 at 0.05 (short centre fronts below a V neck and the trousers'
+# crotch seams then vote alone: up to 15 degrees off), 20 at 0.1 and 0.15, 22 at
+# 0.2, 24 at 0.25.
+CENTRE_LINE_SHARE = 0.15
 
 
 class FlattenError(ValueError):
@@ -1963,10 +1970,25 @@ def _template_turn(p: PanelData, Z: np.ndarray) -> float | None:
     layouts: pieces more than 5 degrees off their true grain 28/235 with the
     median, 44/235 with the mean, 74/235 along the up axis; 30/235 when the solve
     turns them, after stage 1 too, so the stretch term measures along this warp).
-    None when less than half the outline has template directions.
+    Where the panel has a centre line (straight segments sewn to its mirror
+    image: a bodice half's centre front or back) of at least CENTRE_LINE_SHARE
+    of the outline, only the centre line votes: a pattern maker sets the grain
+    parallel to it, and a bodice's hem, shoulders and sides slope differently
+    from design to design (26 -> 20/235 pieces more than 5 degrees off, see
+    CENTRE_LINE_SHARE).  None when less than half the outline has template
+    directions.
     """
     angles, weights, total = [], [], 0.0
-    for s in p.segments:
+    # The centre line: straight segments sewn to the panel's mirror image.
+    other = mirror_label(p.name)
+    centre = [
+        s
+        for s in p.segments
+        if s.kind == "straight" and s.direction is not None and s.partner is not None and s.partner[0] == other
+    ]
+    perimeter = sum(s.length for s in p.segments)
+    segs = centre if centre and sum(s.length for s in centre) >= CENTRE_LINE_SHARE * perimeter else p.segments
+    for s in segs:
         total += s.length
         if s.direction is None:
             continue

@@ -91,3 +91,35 @@ def test_without_template_directions_the_warp_follows_the_up_axis():
     match = dataclasses.replace(match, panels={name: dataclasses.replace(pb, segments=segs)})
     system = prepare(g, match)
     assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(0.0, abs=0.5)
+
+
+def test_a_centre_line_sets_the_grain_alone():
+    import dataclasses
+
+    from garment_studio.flatten.solver import prepare, run
+
+    # The panel is a right bodice half whose left 60 cm side is its centre line (sewn to
+    # the left half).  The template's other segments, another design's hem and sides,
+    # point 20 degrees away from it: the centre line decides, as a pattern maker sets
+    # the grain parallel to centre front.
+    g, match = _panel_with_template_directions(35.0)
+    ((name, pb),) = match.panels.items()
+    lengths = [np.linalg.norm(np.diff(g.vertices[s.vertices], axis=0), axis=1).sum() for s in pb.segments]
+    side = int(np.argmax(lengths))
+    segs = []
+    for i, s in enumerate(pb.segments):
+        if i == side:
+            s = dataclasses.replace(s, partner=("torso_front_left", "e0"))
+        else:
+            d = _rotate(np.array([s.direction]), 20.0)[0]
+            s = dataclasses.replace(s, direction=(float(d[0]), float(d[1])))
+        segs.append(s)
+    panel = dataclasses.replace(pb, segments=tuple(segs))
+    match = dataclasses.replace(match, panels={"torso_front_right": panel})
+    system = prepare(g, match)
+    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(35.0, abs=0.5)
+    # Not sewn to its mirror image, the side is one vote among the others.
+    segs[side] = dataclasses.replace(segs[side], partner=("sleeve_right_front", "e0"))
+    match = dataclasses.replace(match, panels={"torso_front_right": dataclasses.replace(pb, segments=tuple(segs))})
+    system = prepare(g, match)
+    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(55.0, abs=0.5)
