@@ -237,6 +237,17 @@ MAX_FACES = 500_000
 # crotch seams then vote alone: up to 15 degrees off), 20 at 0.1 and 0.15, 22 at
 # 0.2, 24 at 0.25.
 CENTRE_LINE_SHARE = 0.15
+# Skirt pieces hang from the waist, so their grain runs plumb: where the template's
+# directions turn one more than PLUMB_LIMIT away from the garment's up axis, the up
+# axis sets it (_orient).  A template of another design matches a skirt's outline
+# badly more often than a bodice's: a dress template's skirt back has eight
+# segments where the garment's has four.  Corpus, pieces more than 5 degrees off
+# their true grain: 20/235 with the template alone, 15 with the up axis for every
+# skirt piece (the template's turn is the more precise where the two agree: median
+# 0.28 -> 0.62 degrees), 14 with the limit at 10 or 15 degrees (only the six skirt
+# pieces 18-66 degrees off change, to 0.1-4.0), 15 at 5.
+PLUMB_PIECES = ("skirt_front", "skirt_back", "skirt_panel")
+PLUMB_LIMIT = np.radians(10.0)
 
 
 class FlattenError(ValueError):
@@ -2012,7 +2023,8 @@ def _orient(system: System, Z: np.ndarray) -> np.ndarray:
     The grain is the template's (its panel's +y, found from the segments'
     directions, see :func:`_template_turn`) where the match carries directions,
     pointing up rather than down; else the panel's 3D grain, by default the
-    garment's up axis.
+    garment's up axis.  A skirt piece the template turns more than PLUMB_LIMIT
+    off that grain follows the grain instead.
     """
     Z = Z.copy()
     J = _jacobians(system, Z)
@@ -2030,6 +2042,8 @@ def _orient(system: System, Z: np.ndarray) -> np.ndarray:
             ang = up_turn
         elif has_up and abs(np.angle(np.exp(1j * (ang - up_turn)))) > np.pi / 2:
             ang += np.pi  # the template gives the grain's line; the up axis which way is up
+        if has_up and p.name.startswith(PLUMB_PIECES) and abs(np.angle(np.exp(1j * (ang - up_turn)))) > PLUMB_LIMIT:
+            ang = up_turn
         co, si = np.cos(ang), np.sin(ang)
         Rm = np.array([[co, -si], [si, co]])
         block = slice(p.offset, p.offset + p.n)

@@ -123,3 +123,20 @@ def test_a_centre_line_sets_the_grain_alone():
     match = dataclasses.replace(match, panels={"torso_front_right": dataclasses.replace(pb, segments=tuple(segs))})
     system = prepare(g, match)
     assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(55.0, abs=0.5)
+
+
+@pytest.mark.parametrize(
+    ("name", "turn", "expected"),
+    [("skirt_front", 30.0, 0.0), ("skirt_front", 8.0, 8.0), ("torso_front_right", 30.0, 30.0)],
+)
+def test_a_skirt_piece_hangs_plumb_unless_the_template_nearly_agrees(name, turn, expected):
+    import dataclasses
+
+    from garment_studio.flatten.solver import prepare, run
+
+    # A skirt hangs from the waist: a template turning it 30 degrees off the up axis is
+    # another design's outline matched badly; 8 degrees is the template's finer grain.
+    g, match = _panel_with_template_directions(turn)
+    ((_, pb),) = match.panels.items()
+    system = prepare(g, dataclasses.replace(match, panels={name: pb}))
+    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(expected, abs=0.5)
