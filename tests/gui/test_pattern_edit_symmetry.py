@@ -37,7 +37,7 @@ def _pair_naming(psg, panel: str, sewn: bool):
     raise AssertionError(f"no symmetry pair on {panel} (sewn={sewn})")
 
 
-@pytest.mark.parametrize(("panel", "sewn"), [("waistband_back", False), ("skirt_front", True)])
+@pytest.mark.parametrize(("panel", "sewn"), [("waistband_back", True), ("skirt_front", True)])
 def test_merge_restoring_a_split_segment_restores_its_symmetry_pairs(session, skirt_match, panel, sewn):
     pair, seg = _pair_naming(skirt_match, panel, sewn)
     middle = int(seg.vertices[len(seg.vertices) // 2])
@@ -67,7 +67,7 @@ def test_merged_segment_under_another_name_gets_its_pairs_back(skirt_match):
 
     from garment_studio.flatten.edits import merge_segments, restore_symmetry_pairs, split_segment
 
-    pair, seg = _pair_naming(skirt_match, "waistband_back", False)
+    pair, seg = _pair_naming(skirt_match, "waistband_back", True)
     panel = pair.a[0]
     split = split_segment(skirt_match, panel, seg.name, int(seg.vertices[len(seg.vertices) // 2]))
     renamed = dict(split.panels)
@@ -91,7 +91,8 @@ def test_merged_segment_under_another_name_gets_its_pairs_back(skirt_match):
 def test_edited_segments_names_splits_merges_and_kind_changes(skirt_match):
     from garment_studio.flatten.edits import set_segment_kind, split_segment
 
-    _, seg = _pair_naming(skirt_match, "waistband_back", False)
+    # An open segment: splitting a sewn one splits its partner too.
+    seg = next(s for s in skirt_match.panels["waistband_back"].segments if s.partner is None and len(s.vertices) >= 5)
     split = split_segment(skirt_match, "waistband_back", seg.name, int(seg.vertices[len(seg.vertices) // 2]))
     assert core.edited_segments(skirt_match, split) == {
         ("waistband_back", f"{seg.name}.1"),
