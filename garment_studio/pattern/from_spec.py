@@ -101,9 +101,10 @@ def _edge_mirror_map(a: tuple[SpecEdge, ...], b: tuple[SpecEdge, ...], direction
 
     A mirrored panel runs its outline the other way, so the map is
     ``j = (c - i) mod n`` for some shift ``c`` (or ``c + i`` when the exporter kept the order).
-    Within one panel (``a is b``) the edge directions decide between maps the
-    lengths cannot tell apart: a rectangle's lengths also fit a mirror through
-    its horizontal middle, which would put a waistband's grain across it.
+    The edge directions (:func:`edge_directions`, both outlines counter-clockwise)
+    decide between maps the lengths cannot tell apart: a rectangle's lengths also
+    fit a mirror through its horizontal middle, which would put a waistband's
+    grain across it and pair a cuff's top with its mirror image's bottom.
     """
     n = len(a)
     if len(b) != n:
@@ -111,18 +112,17 @@ def _edge_mirror_map(a: tuple[SpecEdge, ...], b: tuple[SpecEdge, ...], direction
     la = np.array([e.length for e in a])
     lb = np.array([e.length for e in b])
     tolerance = 0.02 * la.sum() + 1e-6
-    chords = None
-    if a is b:
-        chords = np.array([(e.end[0] - e.start[0], e.end[1] - e.start[1]) for e in a], dtype=float)
-        chords /= np.maximum(np.linalg.norm(chords, axis=1, keepdims=True), 1e-300)
+    da = np.array([d if d is not None else (0.0, 0.0) for d in edge_directions(a)])
+    db = np.array([d if d is not None else (0.0, 0.0) for d in edge_directions(b)])
     best = None
     for direction in directions:
         for c in range(n):
             j = (c + direction * np.arange(n)) % n
             err = float(np.abs(la - lb[j]).sum())
-            if chords is not None and err <= tolerance:
-                # Mirrored through the vertical, edge (dx, dy) comes back as (dx, -dy).
-                err = float(np.abs(chords * [1.0, -1.0] - chords[j]).sum()) * tolerance / (2 * n)
+            if err <= tolerance:
+                # Mirrored through the vertical, and run the other way round, edge
+                # (dx, dy) comes back as (dx, -dy).
+                err = float(np.abs(da * [1.0, -1.0] - db[j]).sum()) * tolerance / (2 * n)
             if best is None or err < best[0]:
                 best = (err, j)
     if best is None or best[0] > tolerance:

@@ -216,19 +216,21 @@ def test_builtins_cover_every_corpus_panel():
             assert canonical_label(name) in have, (path.name, name)
 
 
-def test_builtin_inner_symmetry_mirrors_through_the_grain_line():
-    # A panel symmetric about its grain line pairs each edge with its mirror image
-    # through the vertical: chord (dx, dy) comes back as (dx, -dy), running the other
-    # way.  A waistband's lengths alone also fit a mirror through its horizontal middle.
-    checked = 0
+def test_builtin_symmetry_pairs_mirror_through_the_grain_line():
+    # Mirrored through the vertical and run the other way round (both outlines
+    # counter-clockwise), edge (dx, dy) comes back as (dx, -dy): within a panel
+    # symmetric about its grain line and between left and right pieces alike.  A
+    # waistband's or a cuff's lengths alone also fit a mirror through its
+    # horizontal middle, pairing its top with the bottom.
+    checked = {True: 0, False: 0}
     for t in builtin_templates():
         segs = {(p.id, s.name): s for p in t.panels for s in p.segments}
         for pair in t.symmetric:
-            if pair.a[0] != pair.b[0] or pair.a[1] is None:
+            if pair.a[1] is None:
                 continue
             da, db = segs[pair.a].direction, segs[pair.b].direction
             if da is None or db is None:
                 continue
             assert db == pytest.approx((da[0], -da[1]), abs=0.05), (t.name, pair)
-            checked += 1
-    assert checked > 20
+            checked[pair.a[0] == pair.b[0]] += 1
+    assert checked[True] > 20 and checked[False] > 100
