@@ -431,6 +431,11 @@ _NOTE_WORDS = (
         "to the pieces beside them (check the side seams in the 3D view).",
     ),
     (
+        r"the skirt (front|back) had (a godet|\d+ godets) at its hem, bounded by seam lines",
+        "The seams of the mesh show {2} let into the skirt {1} at the hem, which the model did not know: "
+        "labelled as godets (check them in the 3D view).",
+    ),
+    (
         r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)",
         "The model is not sure of these labels (mean confidence {1}): this may not be a {2}, or not like the "
         "garments it was trained on. Check them with View > Colour by confidence.",

@@ -456,6 +456,7 @@ def segment_garment(
         network time; see :func:`network_probabilities`).
     """
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
+    from garment_studio.segment.godets import find_godets
     from garment_studio.segment.graphcut import refine as graph_cut
     from garment_studio.segment.halves import lone_halves, pair_halves
     from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
@@ -570,6 +571,8 @@ def segment_garment(
         if mixes_families(labels, classes):
             prob, labels, family_notes = one_family(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += family_notes
+        prob, labels, godet_notes = find_godets(prob, labels, classes, allowed, geometry, cut_graph, cut)
+        notes += godet_notes
     timings["graphcut"] = time.perf_counter() - t
     # The confidence is the final data term's: where the gore, band, skirt and halves steps
     # rewrote it, their own confidence (up to 0.9 on a piece they placed), not the network's.

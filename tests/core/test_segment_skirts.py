@@ -251,10 +251,11 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
 
 
 def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
-    """segment() hands its labels to the levels' step, the halves' and then the families'
-    (the last two only where their checks find something), and keeps what they return."""
+    """segment() hands its labels to the levels' step, the halves', the families' (these
+    two only where their checks find something) and then the godets', and keeps what they
+    return."""
     from garment_studio.mesh.garment import Garment
-    from garment_studio.segment import halves, skirts
+    from garment_studio.segment import godets, halves, skirts
     from garment_studio.segment.infer import segment
 
     calls = []
@@ -271,10 +272,11 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     monkeypatch.setattr(halves, "pair_halves", spy("halves"))
     monkeypatch.setattr(skirts, "mixes_families", lambda *args: True)
     monkeypatch.setattr(skirts, "one_family", spy("families"))
+    monkeypatch.setattr(godets, "find_godets", spy("godets"))
     geometry = Garment(vertices=small_sample.vertices, faces=small_sample.faces, units=small_sample.units)
     result = segment(geometry)
-    assert calls == ["levels", "halves", "families"]
-    assert [n for n in result.notes if n.endswith(" ran")] == ["levels ran", "halves ran", "families ran"]
+    assert calls == ["levels", "halves", "families", "godets"]
+    assert [n for n in result.notes if n.endswith(" ran")] == ["levels ran", "halves ran", "families ran", "godets ran"]
     # Without refinement none of them runs.
     calls.clear()
     segment(geometry, refine=False)

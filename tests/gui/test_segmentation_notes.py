@@ -17,6 +17,10 @@ GORES = (
     "the skirt's 10 gores were counted and numbered on the mesh's seam lines "
     "(the network found 7; 61 % of the garment relabelled)"
 )
+GODETS = (
+    "the skirt back had 2 godets at its hem, bounded by seam lines, which the network did not label "
+    "(check them in the 3D view)"
+)
 
 # segment.halves' three outcomes, as pair_halves words them.
 HALF_ADDED = "the waistband back had no waistband front: added where the seams show it"
@@ -44,7 +48,7 @@ def test_model_result_notes_reach_the_app_segmentation():
 
 
 def test_notes_in_plain_words():
-    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES)]
+    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES, GODETS)]
     assert words[0].startswith("The model is unsure what kind of garment this is (tshirt 55 %, dress 40 %)")
     assert "choose the garment type and segment again" in words[0]
     assert words[1].startswith("The model is not sure of these labels (mean confidence 0.41): this may not be a tshirt")
@@ -56,6 +60,7 @@ def test_notes_in_plain_words():
     assert "segmented as a tshirt" in words[4] and "choose the garment type and segment again" in words[4]
     assert words[5].startswith("The skirt has 10 gores by the seams of the mesh (the model found 7)")
     assert "61 % of the garment was relabelled" in words[5]
+    assert words[6].startswith("The seams of the mesh show 2 godets let into the skirt back at the hem")
 
 
 def test_lone_band_halves_in_plain_words():
