@@ -238,14 +238,15 @@ MAX_FACES = 500_000
 # 0.2, 24 at 0.25.
 CENTRE_LINE_SHARE = 0.15
 # Skirt pieces hang from the waist, so their grain runs plumb: where the template's
-# directions turn one more than PLUMB_LIMIT away from the garment's up axis, the up
-# axis sets it (_orient).  A template of another design matches a skirt's outline
-# badly more often than a bodice's: a dress template's skirt back has eight
-# segments where the garment's has four.  Corpus, pieces more than 5 degrees off
-# their true grain: 20/235 with the template alone, 15 with the up axis for every
-# skirt piece (the template's turn is the more precise where the two agree: median
-# 0.28 -> 0.62 degrees), 14 with the limit at 10 or 15 degrees (only the six skirt
-# pieces 18-66 degrees off change, to 0.1-4.0), 15 at 5.
+# directions turn one more than PLUMB_LIMIT away from the panel's 3D grain (by default
+# the garment's up axis), that grain sets it (_orient).  A template of another design
+# matches a skirt's outline badly more often than a bodice's: a dress template's skirt
+# back has eight segments where the garment's has four.  Corpus, pieces more than 5
+# degrees off their true grain: 20/235 with the template alone, 15 with the 3D grain
+# for every skirt piece (the template's turn is the more precise where the two agree:
+# median 0.28 -> 0.62 degrees), 14 with the limit at 10 or 15 degrees (only the six
+# skirt pieces 18-66 degrees off change, to 0.1-4.0), 15 at 5.  (A template cutting a
+# skirt on the bias would be overruled too: no built-in does.)
 PLUMB_PIECES = ("skirt_front", "skirt_back", "skirt_panel")
 PLUMB_LIMIT = np.radians(10.0)
 
@@ -2040,10 +2041,13 @@ def _orient(system: System, Z: np.ndarray) -> np.ndarray:
             if not has_up:
                 continue
             ang = up_turn
-        elif has_up and abs(np.angle(np.exp(1j * (ang - up_turn)))) > np.pi / 2:
-            ang += np.pi  # the template gives the grain's line; the up axis which way is up
-        if has_up and p.name.startswith(PLUMB_PIECES) and abs(np.angle(np.exp(1j * (ang - up_turn)))) > PLUMB_LIMIT:
-            ang = up_turn
+        elif has_up:
+            off = abs(np.angle(np.exp(1j * (ang - up_turn))))
+            if off > np.pi / 2:
+                # The template gives the grain's line; the up axis which way is up.
+                ang, off = ang + np.pi, np.pi - off
+            if off > PLUMB_LIMIT and p.name.startswith(PLUMB_PIECES):
+                ang = up_turn
         co, si = np.cos(ang), np.sin(ang)
         Rm = np.array([[co, -si], [si, co]])
         block = slice(p.offset, p.offset + p.n)

@@ -101,31 +101,33 @@ def _edge_mirror_map(a: tuple[SpecEdge, ...], b: tuple[SpecEdge, ...], direction
 
     A mirrored panel runs its outline the other way, so the map is
     ``j = (c - i) mod n`` for some shift ``c`` (or ``c + i`` when the exporter kept the order).
-    The edge directions (:func:`edge_directions`, both outlines counter-clockwise)
-    decide between maps the lengths cannot tell apart: a rectangle's lengths also
-    fit a mirror through its horizontal middle, which would put a waistband's
-    grain across it and pair a cuff's top with its mirror image's bottom.
+    Among the maps whose lengths fit, the edge directions (:func:`edge_directions`,
+    both outlines counter-clockwise) decide: a rectangle's lengths also fit a mirror
+    through its horizontal middle, which would put a waistband's grain across it and
+    pair a cuff's top with its mirror image's bottom.
     """
     n = len(a)
     if len(b) != n:
         return None
     la = np.array([e.length for e in a])
     lb = np.array([e.length for e in b])
-    tolerance = 0.02 * la.sum() + 1e-6
     da = np.array([d if d is not None else (0.0, 0.0) for d in edge_directions(a)])
     db = np.array([d if d is not None else (0.0, 0.0) for d in edge_directions(b)])
     best = None
     for direction in directions:
+        # Mirrored through the vertical and run the other way round, edge (dx, dy) comes
+        # back as (dx, -dy); with the order kept, the mirror image's outline runs clockwise
+        # and edge_directions turns it back, so the edge comes back as it was.
+        expect = da * ([1.0, -1.0] if direction < 0 else [1.0, 1.0])
         for c in range(n):
             j = (c + direction * np.arange(n)) % n
-            err = float(np.abs(la - lb[j]).sum())
-            if err <= tolerance:
-                # Mirrored through the vertical, and run the other way round, edge
-                # (dx, dy) comes back as (dx, -dy).
-                err = float(np.abs(da * [1.0, -1.0] - db[j]).sum()) * tolerance / (2 * n)
-            if best is None or err < best[0]:
-                best = (err, j)
-    if best is None or best[0] > tolerance:
+            length_error = float(np.abs(la - lb[j]).sum())
+            if length_error > 0.02 * la.sum() + 1e-6:
+                continue
+            key = (round(float(np.abs(expect - db[j]).sum()), 6), length_error)
+            if best is None or key < best[0]:
+                best = (key, j)
+    if best is None:
         return None
     return {i: int(best[1][i]) for i in range(n)}
 

@@ -118,16 +118,52 @@ def test_a_centre_line_sets_the_grain_alone():
     match = dataclasses.replace(match, panels={"torso_front_right": panel})
     system = prepare(g, match)
     assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(35.0, abs=0.5)
-    # Not sewn to its mirror image, the side is one vote among the others.
-    segs[side] = dataclasses.replace(segs[side], partner=("sleeve_right_front", "e0"))
-    match = dataclasses.replace(match, panels={"torso_front_right": dataclasses.replace(pb, segments=tuple(segs))})
-    system = prepare(g, match)
-    assert _turn_from_3d_deg(g, system, run(system)) == pytest.approx(55.0, abs=0.5)
+
+    def turn(**change):
+        alt = list(segs)
+        alt[side] = dataclasses.replace(segs[side], **change)
+        panels = {"torso_front_right": dataclasses.replace(pb, segments=tuple(alt))}
+        system = prepare(g, dataclasses.replace(match, panels=panels))
+        return _turn_from_3d_deg(g, system, run(system))
+
+    # Not sewn to its mirror image, or a curve (a trouser piece's crotch), the side is one
+    # vote among the others.
+    assert turn(partner=("sleeve_right_front", "e0")) == pytest.approx(55.0, abs=0.5)
+    assert turn(kind="curve", n_control=4) == pytest.approx(55.0, abs=0.5)
+
+
+def test_a_short_centre_line_is_one_vote_among_the_others(monkeypatch):
+    import dataclasses
+
+    from garment_studio.flatten import solver
+
+    # The centre line is 30 % of the outline: under CENTRE_LINE_SHARE (a V neck's short
+    # centre front) the other segments outvote it.
+    monkeypatch.setattr(solver, "CENTRE_LINE_SHARE", 0.35)
+    g, match = _panel_with_template_directions(35.0)
+    ((_, pb),) = match.panels.items()
+    lengths = [np.linalg.norm(np.diff(g.vertices[s.vertices], axis=0), axis=1).sum() for s in pb.segments]
+    side = int(np.argmax(lengths))
+    segs = [
+        dataclasses.replace(s, partner=("torso_front_left", "e0"))
+        if i == side
+        else dataclasses.replace(s, direction=tuple(float(v) for v in _rotate(np.array([s.direction]), 20.0)[0]))
+        for i, s in enumerate(pb.segments)
+    ]
+    panels = {"torso_front_right": dataclasses.replace(pb, segments=tuple(segs))}
+    system = solver.prepare(g, dataclasses.replace(match, panels=panels))
+    assert _turn_from_3d_deg(g, system, solver.run(system)) == pytest.approx(55.0, abs=0.5)
 
 
 @pytest.mark.parametrize(
     ("name", "turn", "expected"),
-    [("skirt_front", 30.0, 0.0), ("skirt_front", 8.0, 8.0), ("torso_front_right", 30.0, 30.0)],
+    [
+        ("skirt_front", 30.0, 0.0),
+        ("skirt_back", 12.0, 0.0),
+        ("skirt_panel_3", -30.0, 0.0),
+        ("skirt_front", 8.0, 8.0),
+        ("torso_front_right", 30.0, 30.0),
+    ],
 )
 def test_a_skirt_piece_hangs_plumb_unless_the_template_nearly_agrees(name, turn, expected):
     import dataclasses

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from garment_studio.pattern.from_spec import template_from_spec
@@ -234,3 +235,30 @@ def test_builtin_symmetry_pairs_mirror_through_the_grain_line():
             assert db == pytest.approx((da[0], -da[1]), abs=0.05), (t.name, pair)
             checked[pair.a[0] == pair.b[0]] += 1
     assert checked[True] > 20 and checked[False] > 100
+
+
+def _outline(points):
+    from garment_studio.pattern.spec import SpecEdge
+
+    p = np.asarray(points, dtype=float)
+    return tuple(SpecEdge(i, p[i], p[(i + 1) % len(p)], None, None) for i in range(len(p)))
+
+
+@pytest.mark.parametrize("kept_order", [False, True])
+def test_edge_mirror_map_pairs_mirrored_edges_by_direction(kept_order):
+    from garment_studio.pattern.from_spec import _edge_mirror_map
+
+    # A band (a rectangle: its lengths also fit a mirror through its horizontal middle)
+    # pairs its ends within itself, its top with its top.
+    band = _outline([(40, 0), (40, 4), (0, 4), (0, 0)])  # right end, top, left end, bottom
+    assert _edge_mirror_map(band, band, directions=(-1,)) == {0: 2, 1: 1, 2: 0, 3: 3}
+    # A trapezoid and its mirror image, its outline reversed (as GarmentCode draws the
+    # other side) or, as some exporters do, in the same order (then running clockwise):
+    # each edge pairs with its own image, never the side seam with the centre front.
+    left = _outline([(0, 0), (25, 0), (20, 60), (0, 60)])
+    pts = [(-x, y) for x, y in [(0, 0), (25, 0), (20, 60), (0, 60)]]
+    right = _outline(pts if kept_order else pts[::-1])
+    mapped = _edge_mirror_map(left, right)
+    for i, j in mapped.items():
+        mirrored = {tuple(np.round([-x, y], 6)) for x, y in (left[i].start, left[i].end)}
+        assert {tuple(np.round(q, 6)) for q in (right[j].start, right[j].end)} == mirrored, (i, j)

@@ -8,23 +8,32 @@ import pytest
 from garment_studio.app import core_bridge as core
 
 
-@pytest.fixture(scope="module")
-def skirt_match():
-    """The bundled skirt's template match from its file labels (inner symmetry on waistband and skirt panels)."""
+def _sample_match(pattern: str):
     from garment_studio.resources import SAMPLES
 
-    garment = core.load_garment(next(iter(sorted(SAMPLES.glob("skirt*/*_sim.obj")))))
+    garment = core.load_garment(next(iter(sorted(SAMPLES.glob(pattern)))))
     psg, _ = core.pattern_graph(garment, core.file_segmentation(garment))
     assert psg.symmetric_pairs
     return psg
 
 
+@pytest.fixture(scope="module")
+def skirt_match():
+    """The bundled skirt's template match from its file labels (inner symmetry on waistband and skirt panels)."""
+    return _sample_match("skirt*/*_sim.obj")
+
+
+@pytest.fixture(scope="module")
+def shirt_match():
+    """The bundled shirt's: left and right pieces mirror each other, open hems included."""
+    return _sample_match("shirt*/*_sim.obj")
+
+
 @pytest.fixture
-def session(qapp, skirt_match):
+def session(qapp):
     from garment_studio.app.session import Session
 
     s = Session()
-    s.set_psg(skirt_match)
     yield s
     s.undo_stack.blockSignals(True)  # the stack outlives the session's Python side while both are deleted
 
@@ -37,9 +46,18 @@ def _pair_naming(psg, panel: str, sewn: bool):
     raise AssertionError(f"no symmetry pair on {panel} (sewn={sewn})")
 
 
-@pytest.mark.parametrize(("panel", "sewn"), [("waistband_back", True), ("skirt_front", True)])
-def test_merge_restoring_a_split_segment_restores_its_symmetry_pairs(session, skirt_match, panel, sewn):
-    pair, seg = _pair_naming(skirt_match, panel, sewn)
+@pytest.mark.parametrize(
+    ("sample", "panel", "sewn"),
+    [
+        ("skirt_match", "waistband_back", True),
+        ("skirt_match", "skirt_front", True),
+        ("shirt_match", "torso_back_left", False),
+    ],
+)
+def test_merge_restoring_a_split_segment_restores_its_symmetry_pairs(request, session, sample, panel, sewn):
+    match = request.getfixturevalue(sample)
+    session.set_psg(match)
+    pair, seg = _pair_naming(match, panel, sewn)
     middle = int(seg.vertices[len(seg.vertices) // 2])
     session.edit("split", {"op": "split", "panel": panel, "segment": seg.name, "vertex": middle})
     assert not session.psg_notes
@@ -51,14 +69,14 @@ def test_merge_restoring_a_split_segment_restores_its_symmetry_pairs(session, sk
     assert not session.psg_notes
     merged = session.psg.segment(panel, seg.name)
     assert np.array_equal(merged.vertices, seg.vertices)
-    assert set(session.psg.symmetric_pairs) == set(skirt_match.symmetric_pairs)
+    assert set(session.psg.symmetric_pairs) == set(match.symmetric_pairs)
     if sewn:
         assert merged.partner == seg.partner
     # Undo of the merge goes back to the split graph without the pair; undo again to the match itself.
     session.undo_stack.undo()
     assert pair not in session.psg.symmetric_pairs
     session.undo_stack.undo()
-    assert session.psg is skirt_match
+    assert session.psg is match
 
 
 def test_merged_segment_under_another_name_gets_its_pairs_back(skirt_match):
