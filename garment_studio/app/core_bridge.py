@@ -432,8 +432,8 @@ _NOTE_WORDS = (
     ),
     (
         r"the skirt (front|back) had (a godet|\d+ godets) at its hem, bounded by seam lines",
-        "The seams of the mesh show {2} let into the skirt {1} at the hem, which the model did not know: "
-        "labelled as godets (check them in the 3D view).",
+        "The seams of the mesh show {2} let into the skirt {1} at the hem, which the model did not know "
+        "(check the labels there in the 3D view).",
     ),
     (
         r"low confidence \(mean ([0-9.]+)\): this may not be an? (\S+)",

@@ -97,9 +97,12 @@ def boundary_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     return np.flatnonzero(on) // 3, vertex_loop[ends[:, 0]], length
 
 
-def hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
+def hem_faces(boundary, region: np.ndarray, other: np.ndarray, height: np.ndarray | None = None) -> np.ndarray:
     """Faces of ``region`` on its hem: the boundary loop (of at least MINOR_LOOP of the
-    boundary's length, not touched by ``other``) that it runs along HEM_SHARE or more of."""
+    boundary's length, not touched by ``other``) that it runs along HEM_SHARE or more of.
+
+    With ``height`` (per face), the lowest such loop: a skirt without a waistband runs
+    along its waist opening as fully as along its hem."""
     edge_face, edge_loop, length = boundary
     n_loops = int(edge_loop.max()) + 1 if len(edge_loop) else 0
     total = np.bincount(edge_loop, weights=length, minlength=n_loops)
@@ -108,7 +111,13 @@ def hem_faces(boundary, region: np.ndarray, other: np.ndarray) -> np.ndarray:
     share[np.bincount(edge_loop, weights=other[edge_face], minlength=n_loops) > 0] = 0.0
     if not n_loops or share.max() < HEM_SHARE:
         return np.zeros(0, dtype=np.int64)
-    return np.unique(edge_face[(edge_loop == int(np.argmax(share))) & region[edge_face]])
+    loop = int(np.argmax(share))
+    if height is not None:
+        level = np.bincount(edge_loop, weights=length * height[edge_face], minlength=n_loops) / np.maximum(
+            total, 1e-300
+        )
+        loop = int(np.argmin(np.where(share >= HEM_SHARE, level, np.inf)))
+    return np.unique(edge_face[(edge_loop == loop) & region[edge_face]])
 
 
 def _across(dist, centroids, region, pairs, pair_length):

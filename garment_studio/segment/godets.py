@@ -8,7 +8,8 @@ seams show as seam lines (mesh.topology.seam_line_edges; 73-84 % of dress_1001_0
 godet boundaries), while a skirt piece has few seam lines inside it.  This module
 asks each skirt piece: does the cheapest cut that separates its hem from the rest
 of its border (cheap along seam lines, as the graph cut's smoothness is) run on
-seam lines?  If so, what it cuts off is a panel at the hem inside the piece: its
+seam lines, and up the skirt rather than across it (as a waistband's or a tier's
+seam would)?  If so, what it cuts off is a panel at the hem inside the piece: its
 godets, which meet the hem side by side and are told apart where the cut-off part
 narrows between them.  The graph cut then places the godets' boundaries.
 """
@@ -22,8 +23,17 @@ from garment_studio.segment.bands import boundary_edges, hem_faces
 # The piece's hem is cut off along seam lines for at least this share of the cut.
 # Corpus, the skirt front and back pieces of the 7 skirts and dresses that have them,
 # true labels and the shipped or leave-one-design-out networks' labels (18 pieces): the
-# godet dress's two pieces as the network labels them 83 and 87 %, every other 0-22 %.
+# godet dress's two pieces as the network labels them 83 and 87 %, every other 0-22 %;
+# true labels with the levels labelled as their base 0-36 %, with the waistband labelled
+# as the skirt pieces 0-75 % (which the next check tells apart).
 LINE_SHARE = 0.6
+# ... and runs up the skirt more than across it: the length-weighted mean of |dy| / |d|,
+# d the step between the centroids of the two faces of each cut edge (0 for a cut
+# running straight up, 1 straight across), is at most this.  A godet's sides climb to
+# its point (dress_1001_001: 0.29, 0.35); a waistband's or a tier's seam runs across
+# (the corpus's waistbands labelled as their skirt pieces: 0.56-0.84, skirt_2002_001's
+# on seam lines for 71-75 % of their length; levels labelled as their base: 0.65-0.81).
+ACROSS_LIMIT = 0.5
 # A cut-off part splits where a left-to-right cut through it is shorter than this many
 # times the square root of its area: two godets meet at the hem with a tip of the
 # piece between them (dress_1001_001: 0.12), a godet cut down its middle is much
@@ -34,7 +44,8 @@ MIN_SHARE = 0.02
 # Weight of a godet's class in the data term on its faces.
 CONFIDENCE = 0.9
 PIECES = {"skirt_front": "front", "skirt_back": "back"}
-# Seam lines cost this share of other cuts (segment.graphcut.SEAM_LINE_FACTOR's role).
+# A cut along a seam line costs this share of one elsewhere (as segment.graphcut's
+# SEAM_LINE_FACTOR does for the graph cut; at 0.5 the godet dress's cuts leave the seams).
 LINE_COST = 0.1
 
 
@@ -84,20 +95,27 @@ def godet_regions(labels: np.ndarray, classes, vertices: np.ndarray, faces: np.n
     if not on_line.any():
         return {}
     skirt = np.isin(labels, [i for i, c in enumerate(classes) if c.startswith("skirt_")])
-    hem = hem_faces(boundary_edges(vertices, faces), skirt, np.zeros(len(labels), dtype=bool))
+    centroids = vertices[faces].mean(axis=1)
+    boundary = boundary_edges(vertices, faces)
+    hem = hem_faces(boundary, skirt, np.zeros(len(labels), dtype=bool), height=centroids[:, 1])
+    on_edge = np.zeros(len(labels), dtype=bool)
+    on_edge[boundary[0]] = True
     capacity = length * np.where(on_line, LINE_COST, 1.0)
     area = _area(vertices, faces)
-    x = vertices[faces].mean(axis=1)[:, 0]
+    x = centroids[:, 0]
+    step = centroids[b] - centroids[a]
+    crosswise = np.abs(step[:, 1]) / np.maximum(np.linalg.norm(step, axis=1), 1e-300)
     out = {}
     for piece in present:
         region = labels == index[piece]
         source = hem[region[hem]]
         if len(source) < 10:
             continue
-        # The rest of the piece's border: faces beside other pieces, off the hem.
-        border = np.zeros(len(labels), dtype=bool)
-        across = region[a] != region[b]
-        border[a[across]] = border[b[across]] = True
+        # The rest of the piece's border: faces beside other pieces or on the mesh's
+        # other openings (a skirt's waist where it has no waistband), off the hem.
+        border = on_edge.copy()
+        other = region[a] != region[b]
+        border[a[other]] = border[b[other]] = True
         sink = np.setdiff1d(np.flatnonzero(border & region), source)
         if not len(sink):
             continue
@@ -106,6 +124,8 @@ def godet_regions(labels: np.ndarray, classes, vertices: np.ndarray, faces: np.n
         total, lined = length[inside].sum(), length[inside & on_line].sum()
         share = area[cut_off].sum() / max(area[region].sum(), 1e-300)
         if not (total > 0 and lined >= LINE_SHARE * total and MIN_SHARE <= share < 1.0):
+            continue
+        if np.sum(length[inside] * crosswise[inside]) > ACROSS_LIMIT * total:
             continue
         parts, todo = [], [cut_off]
         while todo:
@@ -129,37 +149,54 @@ def godet_regions(labels: np.ndarray, classes, vertices: np.ndarray, faces: np.n
     return out
 
 
-def find_godets(prob, labels, classes, allowed, geometry, cut_graph, cut):
+def find_godets(prob, labels, classes, allowed, geometry, cut_graph, cut, extend: bool = True):
     """``(prob, labels, notes)`` with the godets found (:func:`godet_regions`) given their classes.
 
     Godets are numbered from the garment's right to its left, as GarmentCode does
-    (``skirt_insert_front_0`` on the wearer's right).  ``cut(prob, allowed)`` is
-    segment.infer's graph cut; unchanged inputs come back where none is found.
+    (``skirt_insert_front_0`` on the wearer's right), those the labels already have
+    counted in.  ``cut(prob, allowed)`` is segment.infer's graph cut.  ``extend``:
+    the godets' classes may be added to ``allowed`` (False where the user's template
+    sets the panels: then only the classes it allows are used).  Unchanged inputs
+    come back where none is found.
     """
     from garment_studio.segment.features import normalised_vertices
 
     vertices = normalised_vertices(geometry)[0]
     found = godet_regions(labels, classes, vertices, geometry.faces, cut_graph)
+    if not found:
+        return prob, labels, []
     index = {c: i for i, c in enumerate(classes)}
+    x = vertices[geometry.faces].mean(axis=1)[:, 0]
     prob = np.array(prob, dtype=np.float64, copy=True)
     allowed = set(np.asarray(allowed).tolist())
-    notes = []
+    placed, notes = {}, []
     for piece, parts in found.items():
         side = PIECES[piece]
-        names = [f"skirt_insert_{side}_{k}" for k in range(len(parts))]
-        if any(n not in index for n in names):
+        names = [c for c in classes if c.startswith(f"skirt_insert_{side}_")]
+        # The side's godets the labels have already, with the new ones, right to left.
+        godets = [labels == index[n] for n in names if np.any(labels == index[n])] + parts
+        godets.sort(key=lambda g: float(x[g].mean()))
+        usable = [index[n] for n in names if extend or index[n] in allowed]
+        if len(godets) > len(usable):
+            notes.append(
+                f"the skirt {side} has {len(godets)} godets at its hem by the seam lines, more than the "
+                f"{len(usable)} the panel names allow: left as they are"
+            )
             continue
-        for part, name in zip(parts, names, strict=True):
-            k = index[name]
-            prob[part] *= 1.0 - CONFIDENCE
-            prob[part, k] += CONFIDENCE
+        for godet, k in zip(godets, usable, strict=False):
+            prob[godet] *= 1.0 - CONFIDENCE
+            prob[godet, k] += CONFIDENCE
             allowed.add(k)
-        count = "a godet" if len(parts) == 1 else f"{len(parts)} godets"
-        notes.append(
-            f"the skirt {side} had {count} at its hem, bounded by seam lines, which the network did not label "
-            "(check them in the 3D view)"
-        )
-    if not notes:
-        return prob, labels, []
-    allowed = np.array(sorted(allowed), dtype=np.int64)
-    return prob, cut(prob, allowed), notes
+        placed[side] = usable[: len(godets)]
+    if not placed:
+        return prob, labels, notes
+    labels = cut(prob, np.array(sorted(allowed), dtype=np.int64))
+    for side, ks in placed.items():
+        n = int(np.isin(ks, np.unique(labels)).sum())
+        if n:
+            count = "a godet" if n == 1 else f"{n} godets"
+            notes.append(
+                f"the skirt {side} had {count} at its hem, bounded by seam lines, which the network did not label "
+                f"(check {'it' if n == 1 else 'them'} in the 3D view)"
+            )
+    return prob, labels, notes

@@ -99,10 +99,11 @@ def _height_above_hem(vertices, faces, cut_graph, skirt) -> np.ndarray | None:
     from garment_studio.segment.bands import boundary_edges, hem_faces
     from garment_studio.segment.gores import region_distances
 
-    hem = hem_faces(boundary_edges(vertices, faces), skirt, np.zeros_like(skirt))
+    centroids = vertices[faces].mean(axis=1)
+    hem = hem_faces(boundary_edges(vertices, faces), skirt, np.zeros_like(skirt), height=centroids[:, 1])
     if not len(hem):
         return None
-    rows, dist = region_distances(vertices[faces].mean(axis=1), skirt, cut_graph.pairs, [hem])
+    rows, dist = region_distances(centroids, skirt, cut_graph.pairs, [hem])
     up = np.full(len(skirt), np.inf)
     up[rows] = np.where(np.isfinite(dist[0]), dist[0], np.max(dist[0][np.isfinite(dist[0])], initial=0.0))
     return up

@@ -261,8 +261,11 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     calls = []
 
     def spy(name):
-        def step(prob, labels, *args):
+        def step(prob, labels, *args, **kwargs):
             calls.append(name)
+            # Each step relabels one more face with class 0: the result keeps them all.
+            labels = labels.copy()
+            labels[len(calls) - 1] = 0
             return prob, labels, [f"{name} ran"]
 
         return step
@@ -277,6 +280,8 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     result = segment(geometry)
     assert calls == ["levels", "halves", "families", "godets"]
     assert [n for n in result.notes if n.endswith(" ran")] == ["levels ran", "halves ran", "families ran", "godets ran"]
+    zero = [result.names[k] for k in result.labels[:4]]
+    assert zero == [CLASSES[0]] * 4
     # Without refinement none of them runs.
     calls.clear()
     segment(geometry, refine=False)

@@ -21,6 +21,10 @@ GODETS = (
     "the skirt back had 2 godets at its hem, bounded by seam lines, which the network did not label "
     "(check them in the 3D view)"
 )
+GODET = (
+    "the skirt front had a godet at its hem, bounded by seam lines, which the network did not label "
+    "(check it in the 3D view)"
+)
 
 # segment.halves' three outcomes, as pair_halves words them.
 HALF_ADDED = "the waistband back had no waistband front: added where the seams show it"
@@ -48,7 +52,9 @@ def test_model_result_notes_reach_the_app_segmentation():
 
 
 def test_notes_in_plain_words():
-    words = [core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES, GODETS)]
+    words = [
+        core._plain_note(n) for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES, GODETS, GODET)
+    ]
     assert words[0].startswith("The model is unsure what kind of garment this is (tshirt 55 %, dress 40 %)")
     assert "choose the garment type and segment again" in words[0]
     assert words[1].startswith("The model is not sure of these labels (mean confidence 0.41): this may not be a tshirt")
@@ -61,6 +67,7 @@ def test_notes_in_plain_words():
     assert words[5].startswith("The skirt has 10 gores by the seams of the mesh (the model found 7)")
     assert "61 % of the garment was relabelled" in words[5]
     assert words[6].startswith("The seams of the mesh show 2 godets let into the skirt back at the hem")
+    assert words[7].startswith("The seams of the mesh show a godet let into the skirt front at the hem")
 
 
 def test_lone_band_halves_in_plain_words():
