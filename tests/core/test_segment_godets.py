@@ -38,15 +38,6 @@ def _skirts():
     return out
 
 
-def _merged(truth: np.ndarray) -> np.ndarray:
-    """``truth`` with every godet labelled as the piece it is sewn into (the network's mistake)."""
-    out = truth.copy()
-    for k in np.unique(truth):
-        if m := INSERT.match(CLASSES[k]):
-            out[truth == k] = CLASSES.index(f"skirt_{m.group(1)}")
-    return out
-
-
 def _has_godets(truth: np.ndarray) -> bool:
     return any(INSERT.match(CLASSES[k]) for k in np.unique(truth))
 
@@ -58,6 +49,11 @@ def _merged_into(truth: np.ndarray, pattern: str, into) -> np.ndarray:
         if m := re.match(pattern, CLASSES[k]):
             out[truth == k] = CLASSES.index(into(m))
     return out
+
+
+def _merged(truth: np.ndarray) -> np.ndarray:
+    """``truth`` with every godet labelled as the piece it is sewn into (the network's mistake)."""
+    return _merged_into(truth, INSERT.pattern, lambda m: f"skirt_{m.group(1)}")
 
 
 @pytest.fixture(scope="module")
