@@ -79,6 +79,16 @@ LOW_CONFIDENCE = 0.6
 #     `garment-studio run` on all 28 garments cut as many pieces as with 0.06)
 NETWORK_ZONE_RINGS = 16
 NETWORK_ZONE_WEIGHT = 0.03
+
+
+def network_cut(prob, graph, allowed=None) -> np.ndarray:
+    """The graph cut every step of :func:`segment_garment` runs on a data term: the
+    refinement (segment.graphcut.refine) with the network's zone and weight above."""
+    from garment_studio.segment.graphcut import refine
+
+    return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+
+
 # Below this probability of the detected garment type, the result says so.
 UNSURE_TYPE = 0.8
 # Another garment type with the boundary-loop count of the garment (a top for a
@@ -457,7 +467,6 @@ def segment_garment(
     """
     from garment_studio.segment.features import face_graph_features, face_pairs, normalised_vertices
     from garment_studio.segment.godets import find_godets
-    from garment_studio.segment.graphcut import refine as graph_cut
     from garment_studio.segment.halves import lone_halves, pair_halves
     from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
 
@@ -515,7 +524,7 @@ def segment_garment(
     def cut(prob, allowed):
         if not refine:
             return prob.argmax(axis=1)
-        return graph_cut(prob, cut_graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+        return network_cut(prob, cut_graph, allowed)
 
     prob, allowed, category = restrict(raw, card, graph, template, category, category_prob)
     if detecting:

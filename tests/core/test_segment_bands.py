@@ -11,8 +11,7 @@ from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
 from garment_studio.segment.bands import SIDES, band_data_term, leg_classes
 from garment_studio.segment.features import face_pairs
-from garment_studio.segment.graphcut import refine
-from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.infer import network_cut
 from garment_studio.segment.train import class_labels
 
 pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
@@ -77,9 +76,7 @@ def test_leg_ends_are_found_on_the_ring_seams(one_band_trousers):
             continue  # its ring seams do not show as seam lines (gathered)
         recounted += 1
         assert recount.bands == (band,) and not recount.called
-        labels = refine(
-            recount.prob, graph, rings=NETWORK_ZONE_RINGS, allowed=np.unique(truth), zone_weight=NETWORK_ZONE_WEIGHT
-        )
+        labels = network_cut(recount.prob, graph, np.unique(truth))
         ends = truth != legs_only
         assert np.mean(labels[ends] == truth[ends]) > 0.95  # 0.98-0.99; 0 without the recount
         assert np.mean(labels == truth) > 0.99
@@ -115,7 +112,7 @@ def test_true_labels_are_kept():
     from garment_studio.segment.infer import recount_bands
 
     def cut(prob, allowed):
-        return refine(prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT)
+        return network_cut(prob, graph, allowed)
 
     kept = 0
     for item in iter_corpus(category="pants"):
@@ -169,7 +166,7 @@ def test_a_band_across_a_ring_seam_is_taken_off(one_band_trousers, monkeypatch):
         graph = face_pairs(garment)
 
         def cut(prob, allowed, graph=graph):
-            return refine(prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT)
+            return network_cut(prob, graph, allowed)
 
         def recount(labels, garment=garment, graph=graph, cut=cut):
             return recount_bands(_one_hot(labels), labels, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)

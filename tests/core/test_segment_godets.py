@@ -11,8 +11,7 @@ from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
 from garment_studio.segment.features import face_pairs, normalised_vertices
 from garment_studio.segment.godets import find_godets, godet_regions
-from garment_studio.segment.graphcut import refine
-from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.infer import network_cut
 from garment_studio.segment.train import class_labels
 
 pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
@@ -73,10 +72,7 @@ def godet_skirt(skirts):
 
 
 def _cut(graph):
-    def cut(prob, allowed):
-        return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
-
-    return cut
+    return lambda prob, allowed: network_cut(prob, graph, allowed)
 
 
 def _iou(labels, truth, k):

@@ -87,11 +87,9 @@ def test_no_recount_without_seam_lines_or_a_skirt(gored):
 
 
 def _cut(graph):
-    from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+    from garment_studio.segment.infer import network_cut
 
-    return lambda prob, allowed: refine(
-        prob, graph, rings=NETWORK_ZONE_RINGS, allowed=allowed, zone_weight=NETWORK_ZONE_WEIGHT
-    )
+    return lambda prob, allowed: network_cut(prob, graph, allowed)
 
 
 def test_a_gored_skirt_called_one_panel_is_recounted_on_seam_evidence(gored):

@@ -10,9 +10,8 @@ from garment_studio.pattern.labels import canonical_labels
 from garment_studio.segment.bands import boundary_edges, hem_faces
 from garment_studio.segment.features import FacePairs, face_pairs, normalised_vertices
 from garment_studio.segment.gores import region_distances
-from garment_studio.segment.graphcut import refine
 from garment_studio.segment.halves import lone_halves, mirror_faces, pair_halves
-from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.infer import network_cut
 from garment_studio.segment.train import class_labels
 
 CLASSES = canonical_labels()
@@ -109,9 +108,7 @@ def test_a_dropped_half_that_held_all_of_a_face_leaves_it_to_the_others():
 
 
 def _cut(graph):
-    return lambda prob, allowed: refine(
-        prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT
-    )
+    return lambda prob, allowed: network_cut(prob, graph, allowed)
 
 
 def _one_hot(labels: np.ndarray) -> np.ndarray:

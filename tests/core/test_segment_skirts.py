@@ -9,9 +9,8 @@ import pytest
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
 from garment_studio.segment.features import FacePairs, face_pairs, normalised_vertices
-from garment_studio.segment.graphcut import refine
 from garment_studio.segment.halves import pair_halves
-from garment_studio.segment.infer import NETWORK_ZONE_RINGS, NETWORK_ZONE_WEIGHT
+from garment_studio.segment.infer import network_cut
 from garment_studio.segment.skirts import hang_levels, hung_from_top, level_parent, mixes_families, one_family
 from garment_studio.segment.train import class_labels
 
@@ -178,7 +177,7 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     everything = np.arange(len(CLASSES))
 
     def cut(prob, allowed):
-        return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+        return network_cut(prob, graph, allowed)
 
     assert hung_from_top(truth, CLASSES, graph, everything) == []  # the true labels hang nothing
     hung = truth.copy()
@@ -243,7 +242,7 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
     assert np.mean(islands != truth) > 0.05
 
     def cut(prob, allowed):
-        return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+        return network_cut(prob, graph, allowed)
 
     _, labels, notes = one_family(_one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
     assert len(notes) == 1
