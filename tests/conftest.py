@@ -46,7 +46,8 @@ def tiered_tube():
     seam rising from 32 to 48 across the body, level 0 below) or ``"middle"`` (level 0 but
     for a base above 40 in the middle third, as the shipped model labelled
     skirt_2003_002's back).  ``make.prob(labels)`` is a data term: 0.9 on each face's
-    label, the rest spread."""
+    label, the rest spread.  ``gathered_below``: the tube ripples (a gathered level) up to
+    that height."""
     import numpy as np
 
     from garment_studio.mesh.procedural import tube_garment
@@ -56,8 +57,15 @@ def tiered_tube():
     classes = canonical_labels()
     index = {c: i for i, c in enumerate(classes)}
 
-    def make(front: str, back: str):
+    def make(front: str, back: str, gathered_below: float | None = None):
         garment = tube_garment()
+        if gathered_below is not None:
+            # A gathered level below a tier seam: the cloth ripples in and out round the tube.
+            v = garment.vertices.copy()
+            theta = np.arctan2(v[:, 0], v[:, 2])
+            ripple = np.where(v[:, 1] <= gathered_below, 1.0 + 0.1 * np.sin(12 * theta), 1.0)
+            v[:, [0, 2]] *= ripple[:, None]
+            garment = garment.replace(vertices=v)
         x, y = garment.vertices[garment.faces].mean(axis=1)[:, :2].T
         labels = np.empty(garment.n_faces, dtype=np.int64)
         for k, (side, how) in enumerate((("front", front), ("back", back))):

@@ -415,6 +415,11 @@ _NOTE_WORDS = (
         "copied from the {3}'s (check the tier seams in the 3D view).",
     ),
     (
+        r"the (.+?) hung from the top, not from the (.+?): its tier seam was put where the gathers stop",
+        "The model hung the {1} from the top of the skirt instead of from the {2}: the tier seam was put where "
+        "the gathers' wrinkles stop (check it in the 3D view).",
+    ),
+    (
         r"the (.+?) hung from the top, not from the (.+?): its tiers were spaced evenly up the skirt",
         "The model hung the {1} from the top of the skirt instead of from the {2}, and no seam of the mesh shows "
         "where the tiers meet: they were spaced evenly up the skirt (move the tier seams in the 3D view).",

@@ -14,11 +14,14 @@ same distance up from the hem: the tiers go round the skirt, and a level is as l
 front and back where the base above it may not be (on the corpus's tiered skirts
 with one side's base and level both labelled level 0, 98.9-99.5 % of the faces come
 out right; mirrored front to back instead, 74 % on the asymmetric one).  Otherwise
-(both sides hang, or the other has no tiers) the tier seams go evenly up the side
-from the hem, the guess nearest on average (see :func:`_tiers_evenly`).  The tier
-seam is usually gathered and shows no seam line, so the boundary between the tiers
-stays the labels'; a level left on one side only goes through segment.halves like a
-band's lone half, and joins the piece it hangs from when dropped.
+(both sides hang, or the other has no tiers) the tier seam of a skirt with one level
+goes where the gathers stop (:func:`gathered_seam_height`): the tier seam is usually
+gathered, the level's top eased onto the base's hem, and shows no seam line, but the
+gathers wrinkle the level up to the seam and the base hardly at all.  Where no such
+step shows, or the skirt has more levels, the tier seams go evenly up the side from
+the hem, the guess nearest on average (see :func:`_tiers_evenly`).  A level left on
+one side only goes through segment.halves like a band's lone half, and joins the
+piece it hangs from when dropped.
 
 A skirt is either gored (``skirt_panel_<k>``, counted on the seam lines by
 segment.gores) or cut as a front and a back (with or without levels), never both.
@@ -45,6 +48,21 @@ SIDES = ("front", "back")
 HUNG_SHARE = 0.05
 # A face whose tier is copied or spaced gets this probability for its class there.
 COPY_CONFIDENCE = 0.9
+# A gathered tier seam: over the height above the hem (GATHER_BINS bins of the skirt's
+# height, smoothed over three), the faces' roughness (the mean dihedral angle of their
+# edges) reaches at least GATHER_CONTRAST times the median above within GATHER_WINDOW
+# bins below the seam; the seam is where the roughness falls GATHER_FALL of the way
+# from that peak to the median.  The corpus's two tiered skirts (true labels): their
+# gathers 1.74 and 2.17 times as rough as the base above (a level eased 1.38 and 1.15
+# times onto the base's hem); at half the fall, wrinkles the gathers throw onto the
+# base put the seam 0.03 of the height too high (94.9 / 95.2 % of the faces right),
+# at 0.7 97.9 / 97.1 % (a seam at one height at best: 97.9 / 97.8 %).  Skirts without
+# levels show steps of 1.3-2.0 too (a yoke's or waistband's gathers): the rule only
+# places a seam the labels say is there.
+GATHER_BINS = 40
+GATHER_WINDOW = 4
+GATHER_CONTRAST = 1.3
+GATHER_FALL = 0.7
 
 
 def level_parent(name: str) -> str | None:
@@ -127,17 +145,54 @@ def _tiers_across(labels, centroids, up, faces, others) -> np.ndarray:
     return labels[rows[cKDTree(key[rows]).query(key[faces])[1]]]
 
 
-def _tiers_evenly(labels, up, faces, base, levels) -> np.ndarray:
+def face_roughness(graph) -> np.ndarray:
+    """(m,) radians: each face's mean dihedral angle over its edges, weighted by their
+    length (``graph``: the face pairs, with ``pair_dihedral``)."""
+    n = len(graph.area)
+    weight = np.bincount(graph.pairs.ravel(), np.repeat(graph.pair_length, 2), n)
+    bent = np.bincount(graph.pairs.ravel(), np.repeat(graph.pair_length * graph.pair_dihedral, 2), n)
+    return bent / np.maximum(weight, 1e-18)
+
+
+def gathered_seam_height(up, roughness, area, region) -> float | None:
+    """The height above the hem ``up`` of a gathered tier seam round the ``region``
+    faces (bool), where the gathers' wrinkles stop (see GATHER_CONTRAST), or None where
+    no such step shows.  ``roughness`` per face (:func:`face_roughness`), ``area`` per face."""
+    rows = np.flatnonzero(region & np.isfinite(up))
+    height = float(up[rows].max(initial=0.0)) if len(rows) else 0.0
+    if height <= 0.0:
+        return None
+    k = np.minimum((up[rows] / height * GATHER_BINS).astype(np.int64), GATHER_BINS - 1)
+    weight = np.bincount(k, area[rows], GATHER_BINS)
+    profile = np.bincount(k, area[rows] * roughness[rows], GATHER_BINS) / np.maximum(weight, 1e-18)
+    profile = np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
+    w = GATHER_WINDOW
+    steps = [
+        (profile[s - w : s].max() / max(float(np.median(profile[s:])), 1e-18), s) for s in range(w, GATHER_BINS - w)
+    ]
+    contrast, s = max(steps)
+    if contrast < GATHER_CONTRAST:
+        return None
+    peak = s - w + int(np.argmax(profile[s - w : s]))
+    above = float(np.median(profile[s:]))
+    level = above + GATHER_FALL * (profile[peak] - above)
+    j = peak
+    while j + 1 < GATHER_BINS and profile[j + 1] > level:
+        j += 1
+    if j + 1 == GATHER_BINS:
+        return None
+    between = (profile[j] - level) / max(profile[j] - profile[j + 1], 1e-18)  # bin centres j and j + 1
+    return (j + 0.5 + between) / GATHER_BINS * height
+
+
+def _tiers_evenly(up, faces, tiers) -> np.ndarray:
     """The classes of the ``faces`` (bool) of a side whose tiers nothing shows: the side's
-    height ``up`` above the hem (:func:`_height_above_hem`; all base where None) in equal
-    parts, the lowest the lowest level the labels have, the highest the base.
-    GarmentCode puts a tiered skirt's tier seam anywhere from 20 to 80 % of the way
-    down: halfway is off by 15 % of the length on average, calling it all base or all
-    level by 50 %."""
-    had = [c for c in levels if np.isin(c, labels[faces])]
-    tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
+    height ``up`` above the hem (:func:`_height_above_hem`; all the top tier where
+    None) in equal parts, ``tiers`` the classes from the hem up.  GarmentCode puts a
+    tiered skirt's tier seam anywhere from 20 to 80 % of the way down: halfway is off by
+    15 % of the length on average, calling it all base or all level by 50 %."""
     if up is None:
-        return np.full(int(faces.sum()), base)
+        return np.full(int(faces.sum()), tiers[-1])
     height = up[faces]
     part = np.minimum((height / max(float(height.max()), 1e-12) * len(tiers)).astype(np.int64), len(tiers) - 1)
     return np.asarray(tiers)[part]
@@ -147,7 +202,8 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     """``(prob, labels, notes)`` with the levels of the sides that hang from the top
     (:func:`hung_from_top`) put back below a base, and the graph cut ``cut(prob,
     allowed)`` run again: copied from the other side's tiers (:func:`_tiers_across`) where
-    that side has a base and levels that do not hang; otherwise spaced evenly up the side
+    that side has a base and levels that do not hang; otherwise where the gathers stop
+    (:func:`gathered_seam_height`), or spaced evenly up the side where none show
     (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.features import normalised_vertices
@@ -163,7 +219,9 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     # The labels do not change until the cut at the end: one height for both sides.
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
-    up = _height_above_hem(V, garment.faces, cut_graph, on_side["front"] | on_side["back"])
+    skirt = on_side["front"] | on_side["back"]
+    up = _height_above_hem(V, garment.faces, cut_graph, skirt)
+    seam = None if up is None else gathered_seam_height(up, face_roughness(cut_graph), cut_graph.area, skirt)
     notes = []
     for side in hung:
         other = "back" if side == "front" else "front"
@@ -179,8 +237,14 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             target = np.array([ours[int(c)] for c in copied])
             notes.append(f"{said}: its tiers were copied from the {other}'s")
         else:
-            target = _tiers_evenly(labels, up, faces, base, levels)
-            notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
+            had = [c for c in levels if np.isin(c, labels[faces])]
+            tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
+            if len(tiers) == 2 and seam is not None:
+                target = np.where(up[faces] < seam, tiers[0], tiers[1])
+                notes.append(f"{said}: its tier seam was put where the gathers stop")
+            else:
+                target = _tiers_evenly(up, faces, tiers)
+                notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
         rows = np.flatnonzero(faces)
         columns = [c for c in (base, *levels) if c in allowed_set]
         mass = prob[np.ix_(rows, columns)].sum(axis=1)

@@ -120,6 +120,19 @@ def test_sides_both_hung_from_the_top_get_their_tiers_evenly_up_the_skirt(tiered
     assert len(notes) == 2 and all("spaced evenly up the skirt" in n for n in notes)
 
 
+def test_sides_both_hung_from_the_top_get_their_tier_seam_where_the_gathers_stop(tiered_tube):
+    # The level gathered below 20: the tier seam goes there, not halfway up.
+    garment, graph, labels, y = tiered_tube("level", "level", gathered_below=20.0)
+    everything = np.arange(len(CLASSES))
+    _, new, notes = hang_levels(tiered_tube.prob(labels), labels, CLASSES, everything, garment, graph, _argmax_cut)
+    skirt = y < 55
+    for k, side in enumerate(("front", "back")):
+        on = (np.asarray(garment.labels) == k) & skirt
+        expected = np.where(y > 20, INDEX[f"skirt_{side}"], INDEX[f"skirt_{side}_0"])
+        assert np.mean(new[on] == expected[on]) > 0.95
+    assert len(notes) == 2 and all("where the gathers stop" in n for n in notes)
+
+
 def test_a_level_hangs_from_the_level_above_or_the_base():
     assert level_parent("skirt_back_0") == "skirt_back"
     assert level_parent("skirt_front_2") == "skirt_front_1"
@@ -171,7 +184,7 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     tiers, at the same height above the hem, and comes out as it was (the first tiered
     corpus skirt, skirt_1004_001, has a shorter front than back: mirrored through the
     front/back plane instead, its front came out 74 % right).  Both sides so labelled,
-    their tiers go evenly up the skirt: nearer the truth than all level (or all base, 31 %)."""
+    their tier seam goes where the gathers stop."""
     garment, truth = _tiered_skirt()
     graph = face_pairs(garment)
     everything = np.arange(len(CLASSES))
@@ -189,8 +202,9 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     other = "back" if side == "front" else "front"
     hung[truth == INDEX[f"skirt_{other}"]] = INDEX[f"skirt_{other}_0"]
     _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
-    assert len(notes) == 2 and all("spaced evenly" in n for n in notes)
-    assert np.mean(labels == truth) > max(0.93, np.mean(hung == truth) + 0.1)  # skirt_1004_001: 0.74 -> 0.95
+    assert len(notes) == 2 and all("where the gathers stop" in n for n in notes)
+    # skirt_1004_001: 0.74 -> 0.974 (0.95 with the tiers spaced evenly)
+    assert np.mean(labels == truth) > max(0.965, np.mean(hung == truth) + 0.1)
 
 
 def test_gores_in_a_front_and_back_skirt_go_to_the_pieces_beside_them():
