@@ -20,6 +20,7 @@ rings found may sit on a gathered seam (pants_2001_001's cuffs above its flares)
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,16 @@ BAND_CONFIDENCE = 0.9
 # The labels contradict a ring seam where it runs through one of their pieces, both
 # faces of its edges the same label, on at least this share of its length.
 CROSSED_SHARE = 0.5
+# The labels' parts of a leg meet off the rings found on a gathered seam (which shows
+# no seam line) where the cloth's roughness (segment.features.face_roughness) within
+# GATHER_REACH of the garment's scale below the boundary and above it differs
+# GATHERED_STEP times or more: the longer side's gathers wrinkle, the other side is
+# flat.  Corpus trousers, true labels: gathered ring seams 1.87-4.73, the others (seam
+# lines show them) 1.04-1.39; the network's band boundaries on no seam
+# (pants_1002_001's cuffs inside its flares, a fold model's flares on
+# pants_2001_001) 1.02-1.54.
+GATHER_REACH = 0.05
+GATHERED_STEP = 1.7
 # A leg's hem: a boundary loop holding at least MINOR_LOOP of the mesh's boundary
 # length (no small hole), that the leg runs along HEM_SHARE of and the other leg not at all.
 MINOR_LOOP = 0.02
@@ -74,6 +85,7 @@ class BandRecount:
     called: bool  # whether the labels already have exactly these bands on every leg
     crossed: bool  # whether on every leg a ring found runs through a labelled piece (CROSSED_SHARE)
     fewer: bool  # whether every leg's labels have these bands and more
+    gathered: bool  # whether on some leg the labels' parts meet off the rings where the cloth shows gathers
     region: np.ndarray  # (m,) bool, the legs recounted
 
 
@@ -183,6 +195,30 @@ def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_
     return float(across[near][same].sum() / max(across[near].sum(), 1e-300))
 
 
+def labelled_gathers(labels, parts, region, dist, rings, roughness, graph) -> bool:
+    """Whether the labels' ``parts`` of a leg (class index lists: its leg, cuff, flare)
+    meet on the ``region`` faces more than GATHER_REACH from every ring (distances from
+    the hem, as ``dist`` per face) where the cloth shows gathers (GATHERED_STEP):
+    ``roughness`` per face, ``graph`` the face pairs."""
+    part = np.full(len(labels), -1)
+    for k, classes in enumerate(parts):
+        part[region & np.isin(labels, classes)] = k
+    a, b = graph.pairs[:, 0], graph.pairs[:, 1]
+    for p, q in itertools.combinations(range(len(parts)), 2):
+        meet = ((part[a] == p) & (part[b] == q)) | ((part[a] == q) & (part[b] == p))
+        at = float(np.median(0.5 * (dist[a[meet]] + dist[b[meet]]))) if meet.any() else np.inf
+        if not np.isfinite(at) or (len(rings) and np.min(np.abs(np.asarray(rings) - at)) <= GATHER_REACH):
+            continue
+        below = region & (dist > at - GATHER_REACH) & (dist < at)
+        above = region & (dist > at) & (dist < at + GATHER_REACH)
+        if below.any() and above.any():
+            rough_below = np.average(roughness[below], weights=graph.area[below])
+            rough_above = np.average(roughness[above], weights=graph.area[above])
+            if max(rough_below, rough_above) >= GATHERED_STEP * min(rough_below, rough_above):
+                return True
+    return False
+
+
 def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     """The data term with the trouser legs' bands recounted from the ring seams, or None.
 
@@ -196,7 +232,7 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     below a cuff.  Above the top ring the leg's faces are the leg's.
     """
     from garment_studio.mesh.topology import seam_line_edges
-    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.features import face_roughness, normalised_vertices
     from garment_studio.segment.gores import region_distances
 
     if graph.pair_continuation is None:
@@ -248,6 +284,13 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         >= CROSSED_SHARE
         for region, dist, rings, _ in legs.values()
     )
+    roughness = face_roughness(graph)
+    gathered = any(
+        labelled_gathers(
+            labels, [[i for i in v if i >= 0] for v in sides[side].values()], *legs[side][:3], roughness, graph
+        )
+        for side in SIDES
+    )
     out = np.array(prob, dtype=np.float64, copy=True)
     called, fewer, recounted = True, True, np.zeros(len(labels), dtype=bool)
     for side, (region, dist, rings, _) in legs.items():
@@ -274,4 +317,4 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         called &= had == set(bands)
         fewer &= had > set(bands)
         recounted |= region
-    return BandRecount(out, bands, called, crossed, fewer, recounted)
+    return BandRecount(out, bands, called, crossed, fewer, gathered, recounted)

@@ -146,6 +146,16 @@ def face_pairs(garment: Garment) -> FacePairs:
     return _face_pairs(V, F, fn, dblarea, face_adjacency(F, topo), topo, _unit(_integrated_normals(F, cross, len(V))))
 
 
+def face_roughness(pairs: FacePairs) -> np.ndarray:
+    """(m,) radians: each face's mean dihedral angle over its edges, weighted by their
+    length.  Gathered cloth wrinkles: the roughness steps where gathers meet flat cloth
+    at a seam (segment.skirts, segment.bands)."""
+    n = len(pairs.area)
+    weight = np.bincount(pairs.pairs.ravel(), np.repeat(pairs.pair_length, 2), n)
+    bent = np.bincount(pairs.pairs.ravel(), np.repeat(pairs.pair_length * pairs.pair_dihedral, 2), n)
+    return bent / np.maximum(weight, 1e-18)
+
+
 def _integrated_normals(F: np.ndarray, cross: np.ndarray, n: int) -> np.ndarray:
     """(n, 3) per vertex, a third of each face's area times its normal (``cross``: the
     faces' edge cross products): the exact integral of the face normal field."""

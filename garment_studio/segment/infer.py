@@ -348,9 +348,11 @@ def recount_bands(prob, labels, classes, geometry, cut_graph, allowed, cut):
     """``(prob, labels, note or None)`` with the trouser legs' cuffs and flares counted on
     the mesh's ring seams (segment.bands), or None to keep ``labels``.
 
-    Taken where the labels already have exactly the bands found; otherwise only on
-    :func:`seam_evidence` against ``labels`` on the legs (a band the labels have more
-    may sit on a ring seam that does not show, as gathered ones do not).
+    Taken where the labels already have exactly the bands found; where they have more
+    and a ring found runs through one of their pieces, or none of their parts meets
+    off the rings where the cloth shows gathers (a gathered ring seam shows no seam
+    line but wrinkles, segment.bands.GATHERED_STEP); otherwise only on
+    :func:`seam_evidence` against ``labels`` on the legs.
     ``cut(prob, allowed)`` runs the graph cut.
     """
     from garment_studio.segment.bands import band_data_term
@@ -362,7 +364,7 @@ def recount_bands(prob, labels, classes, geometry, cut_graph, allowed, cut):
     band_labels = cut(recount.prob, allowed)
     if (
         not recount.called
-        and not (recount.crossed and recount.fewer)
+        and not (recount.fewer and (recount.crossed or not recount.gathered))
         and not seam_evidence(
             seam_line_fit(band_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
         )

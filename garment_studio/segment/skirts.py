@@ -145,19 +145,11 @@ def _tiers_across(labels, centroids, up, faces, others) -> np.ndarray:
     return labels[rows[cKDTree(key[rows]).query(key[faces])[1]]]
 
 
-def face_roughness(graph) -> np.ndarray:
-    """(m,) radians: each face's mean dihedral angle over its edges, weighted by their
-    length (``graph``: the face pairs, with ``pair_dihedral``)."""
-    n = len(graph.area)
-    weight = np.bincount(graph.pairs.ravel(), np.repeat(graph.pair_length, 2), n)
-    bent = np.bincount(graph.pairs.ravel(), np.repeat(graph.pair_length * graph.pair_dihedral, 2), n)
-    return bent / np.maximum(weight, 1e-18)
-
-
 def gathered_seam_height(up, roughness, area, region) -> float | None:
     """The height above the hem ``up`` of a gathered tier seam round the ``region``
     faces (bool), where the gathers' wrinkles stop (see GATHER_CONTRAST), or None where
-    no such step shows.  ``roughness`` per face (:func:`face_roughness`), ``area`` per face."""
+    no such step shows.  ``roughness`` per face (segment.features.face_roughness), ``area``
+    per face."""
     rows = np.flatnonzero(region & np.isfinite(up))
     height = float(up[rows].max(initial=0.0)) if len(rows) else 0.0
     if height <= 0.0:
@@ -206,7 +198,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     (:func:`gathered_seam_height`), or spaced evenly up the side where none show
     (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
     from garment_studio.pattern.labels import display_name
-    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.features import face_roughness, normalised_vertices
 
     hung = hung_from_top(labels, classes, cut_graph, allowed)
     if not hung:

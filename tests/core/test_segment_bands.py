@@ -126,10 +126,10 @@ def test_true_labels_are_kept():
     assert kept  # the trousers whose ring seams all show are refined, not relabelled
 
 
-def _relabelled_ends(garment, truth, band, lower, upper):
+def _relabelled_ends(garment, truth, band, lower, upper, above=True):
     """``truth`` with each leg's end relabelled: the lower half of its true ``band`` as the
-    ``lower`` band, the upper half and as tall a strip of the leg above it as the ``upper``
-    band (``"cuff"`` or ``"flare"``, front to front)."""
+    ``lower`` band, the upper half (and, ``above``, as tall a strip of the leg above it) as
+    the ``upper`` band (``"cuff"`` or ``"flare"``, front to front)."""
     from garment_studio.segment.bands import boundary_edges, hem_faces
     from garment_studio.segment.features import normalised_vertices
     from garment_studio.segment.gores import region_distances
@@ -146,7 +146,7 @@ def _relabelled_ends(garment, truth, band, lower, upper):
         rows, dist = region_distances(centroids, leg_of[side], graph.pairs, [hem])
         top = float(np.max(dist[0][np.isin(truth[rows], names[band])]))
         for k in (0, 1):  # front, back
-            here = np.isin(truth[rows], [names[n][k] for n in names])
+            here = np.isin(truth[rows], [names[n][k] for n in (names if above else [band])])
             out[rows[here & (dist[0] < 0.5 * top)]] = names[lower][k]
             out[rows[here & (dist[0] >= 0.5 * top) & (dist[0] < 1.5 * top)]] = names[upper][k]
     return out
@@ -185,5 +185,33 @@ def test_a_band_across_a_ring_seam_is_taken_off(one_band_trousers, monkeypatch):
         # crossing alone does not overrule the labels.
         swapped = "cuff" if band == "flare" else "flare"
         assert recount(_relabelled_ends(garment, truth, band, swapped, swapped)) is None
+        checked += 1
+    assert checked >= 2
+
+
+def test_a_band_inside_a_band_on_no_seam_is_taken_off(one_band_trousers, monkeypatch):
+    """Labels that split a leg's end in two where the mesh shows neither a seam line nor
+    gathers (as the network split pants_1002_001's flares into a cuff above a flare)
+    have a band too many: the legs are recounted from the rings.  The true labels of
+    cuffs and flares that meet on a gathered seam stay (test_true_labels_are_kept)."""
+    from garment_studio.segment import infer
+    from garment_studio.segment.infer import recount_bands
+
+    monkeypatch.setattr(infer, "seam_evidence", lambda fit, head_fit: False)
+    checked = 0
+    for garment, truth, band in one_band_trousers:
+        graph = face_pairs(garment)
+        if band_data_term(_one_hot(truth), truth, CLASSES, garment, graph) is None:
+            continue  # its ring seams do not show as seam lines (gathered)
+        split = _relabelled_ends(garment, truth, band, "flare", "cuff", above=False)
+        assert np.mean(split != truth) > 0.02
+        found = band_data_term(_one_hot(split), split, CLASSES, garment, graph)
+        assert found.bands == (band,) and found.fewer and not found.crossed and not found.gathered
+
+        def cut(prob, allowed, graph=graph):
+            return network_cut(prob, graph, allowed)
+
+        taken = recount_bands(_one_hot(split), split, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+        assert taken is not None and np.mean(taken[1] == truth) > 0.99
         checked += 1
     assert checked >= 2
