@@ -415,6 +415,11 @@ _NOTE_WORDS = (
         "copied from the {3}'s (check the tier seams in the 3D view).",
     ),
     (
+        r"the (.+?)'s tier seam was off the gathers: its tier seam was put where the gathers stop",
+        "Moved the {1}'s tier seam to where the gathers' wrinkles stop: the model had put it elsewhere "
+        "(check it in the 3D view).",
+    ),
+    (
         r"the (.+?) hung from the top, not from the (.+?): its tier seam was put where the gathers stop",
         "The model hung the {1} from the top of the skirt instead of from the {2}: the tier seam was put where "
         "the gathers' wrinkles stop (check it in the 3D view).",

@@ -50,19 +50,27 @@ HUNG_SHARE = 0.05
 COPY_CONFIDENCE = 0.9
 # A gathered tier seam: over the height above the hem (GATHER_BINS bins of the skirt's
 # height, smoothed over three), the faces' roughness (the mean dihedral angle of their
-# edges) reaches at least GATHER_CONTRAST times the median above within GATHER_WINDOW
-# bins below the seam; the seam is where the roughness falls GATHER_FALL of the way
-# from that peak to the median.  The corpus's two tiered skirts (true labels): their
-# gathers 1.74 and 2.17 times as rough as the base above (a level eased 1.38 and 1.15
-# times onto the base's hem); at half the fall, wrinkles the gathers throw onto the
-# base put the seam 0.03 of the height too high (94.9 / 95.2 % of the faces right),
-# at 0.7 97.9 / 97.1 % (a seam at one height at best: 97.9 / 97.8 %).  Skirts without
-# levels show steps of 1.3-2.0 too (a yoke's or waistband's gathers): the rule only
-# places a seam the labels say is there.
+# edges) within GATHER_WINDOW bins below the seam reaches GATHER_CONTRAST times the
+# median of the 2 GATHER_WINDOW bins above; the seam is where the roughness falls
+# GATHER_FALL of the way from that peak to that median (at half the fall, the wrinkles
+# the gathers throw onto the base put it some 0.03 of the height too high).  The
+# corpus's two tiered skirts (a level eased 1.38 and 1.15 times onto the base's hem),
+# true labels, as simulated / remeshed / subdivided: contrast 1.88 / 1.44 / 1.84 and
+# 2.02 / 1.52 / 1.99, faces on the right side of the seam found 97.2 / 96.7 / 97.8 and
+# 97.2 / 93.1 / 97.2 % (a seam at one height at best: 97.9 / 97.8 % as simulated).
+# Skirts without levels show such steps too (1.2-1.9: a yoke's or waistband's
+# gathers): the rule only places a seam the labels say is there.
 GATHER_BINS = 40
 GATHER_WINDOW = 4
 GATHER_CONTRAST = 1.3
 GATHER_FALL = 0.7
+# A side that does not hang keeps its tiers (and lends them to a hung side) where its
+# tier seam (the median height of its base-to-level boundary) lies within this share
+# of the skirt's height of the gathers': the corpus's tiered skirts, true labels, as
+# simulated, remeshed and subdivided, 0.004-0.030 off but for the remeshed
+# skirt_1004_001's back, 0.072; the shipped model's back of the remeshed
+# skirt_2003_002, a base only along the waistband, 0.36.
+GATHER_AGREE = 0.15
 
 
 def level_parent(name: str) -> str | None:
@@ -159,14 +167,16 @@ def gathered_seam_height(up, roughness, area, region) -> float | None:
     profile = np.bincount(k, area[rows] * roughness[rows], GATHER_BINS) / np.maximum(weight, 1e-18)
     profile = np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
     w = GATHER_WINDOW
-    steps = [
-        (profile[s - w : s].max() / max(float(np.median(profile[s:])), 1e-18), s) for s in range(w, GATHER_BINS - w)
-    ]
-    contrast, s = max(steps)
+    # A step: the roughest of the w bins below against the median of the 2w above (the
+    # base away from the seam may wrinkle as much as the gathers, and the cloth at the
+    # waist lies flat: no median over the rest of the skirt).
+    contrast, s = max(
+        (profile[s - w : s].max() / max(float(np.median(profile[s : s + 2 * w])), 1e-18), s)
+        for s in range(w, GATHER_BINS - 2 * w + 1)
+    )
     if contrast < GATHER_CONTRAST:
         return None
-    peak = s - w + int(np.argmax(profile[s - w : s]))
-    above = float(np.median(profile[s:]))
+    peak, above = s - w + int(np.argmax(profile[s - w : s])), float(np.median(profile[s : s + 2 * w]))
     level = above + GATHER_FALL * (profile[peak] - above)
     j = peak
     while j + 1 < GATHER_BINS and profile[j + 1] > level:
@@ -190,12 +200,24 @@ def _tiers_evenly(up, faces, tiers) -> np.ndarray:
     return np.asarray(tiers)[part]
 
 
+def _tier_seam_height(labels, up, graph, base, level) -> float | None:
+    """The median height ``up`` above the hem of the labels' seam between a side's
+    ``base`` and its first ``level`` (class indices), or None where they do not meet."""
+    a, b = labels[graph.pairs[:, 0]], labels[graph.pairs[:, 1]]
+    meet = ((a == base) & (b == level)) | ((a == level) & (b == base))
+    heights = 0.5 * (up[graph.pairs[meet, 0]] + up[graph.pairs[meet, 1]])
+    heights = heights[np.isfinite(heights)]
+    return float(np.median(heights)) if len(heights) else None
+
+
 def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     """``(prob, labels, notes)`` with the levels of the sides that hang from the top
     (:func:`hung_from_top`) put back below a base, and the graph cut ``cut(prob,
     allowed)`` run again: copied from the other side's tiers (:func:`_tiers_across`) where
-    that side has a base and levels that do not hang; otherwise where the gathers stop
-    (:func:`gathered_seam_height`), or spaced evenly up the side where none show
+    that side has a base and levels that do not hang, and a tier seam no more than
+    GATHER_AGREE of the skirt's height from the gathers' (where they show); otherwise
+    where the gathers stop (:func:`gathered_seam_height`, the other side too where its
+    tier seam is that far off them), or spaced evenly up the side where none show
     (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.features import face_roughness, normalised_vertices
@@ -214,13 +236,29 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     skirt = on_side["front"] | on_side["back"]
     up = _height_above_hem(V, garment.faces, cut_graph, skirt)
     seam = None if up is None else gathered_seam_height(up, face_roughness(cut_graph), cut_graph.area, skirt)
+    # A side that does not hang, but whose tier seam the gathers contradict, is redone too.
+    redo = list(hung)
+    if seam is not None:
+        height = float(up[skirt & np.isfinite(up)].max())
+        for side in SIDES:
+            base, levels = pieces[side]
+            if side in hung or base not in present or not levels or levels[0] not in present:
+                continue
+            at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
+            if at is not None and abs(at - seam) > GATHER_AGREE * height:
+                redo.append(side)
     notes = []
-    for side in hung:
+    for side in redo:
         other = "back" if side == "front" else "front"
         (base, levels), (other_base, other_levels) = pieces[side], pieces[other]
         faces = on_side[side]
-        said = f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
-        if other not in hung and other_base in present and present & set(other_levels):
+        if side in hung:
+            said = (
+                f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
+            )
+        else:
+            said = f"the {display_name(classes[base])}'s tier seam was off the gathers"
+        if other not in redo and other_base in present and present & set(other_levels):
             copied = _tiers_across(labels, centroids, up, faces, on_side[other])
             # The other side's level k is this side's level k (its last allowed where it
             # has fewer, its base where none is).

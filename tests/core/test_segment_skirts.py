@@ -133,6 +133,26 @@ def test_sides_both_hung_from_the_top_get_their_tier_seam_where_the_gathers_stop
     assert len(notes) == 2 and all("where the gathers stop" in n for n in notes)
 
 
+def test_the_other_sides_tiers_are_copied_where_they_agree_with_the_gathers(tiered_tube):
+    garment, graph, labels, y = tiered_tube("level", "level", gathered_below=20.0)
+    back = np.asarray(garment.labels) == 1
+    everything = np.arange(len(CLASSES))
+    for seam, redone in ((20.0, False), (40.0, True)):
+        tiered = np.where(back & (y > seam) & (y < 55), INDEX["skirt_back"], labels)
+        _, new, notes = hang_levels(tiered_tube.prob(tiered), tiered, CLASSES, everything, garment, graph, _argmax_cut)
+        if redone:  # the back's tier seam 20 off the gathers' (more than GATHER_AGREE of 55): both go there
+            assert (
+                notes[1]
+                == "the skirt back's tier seam was off the gathers: its tier seam was put where the gathers stop"
+            )
+        else:
+            assert len(notes) == 1 and "copied from the back's" in notes[0]
+        for k, side in enumerate(("front", "back")):
+            on = (np.asarray(garment.labels) == k) & (y < 55)
+            expected = np.where(y > 20, INDEX[f"skirt_{side}"], INDEX[f"skirt_{side}_0"])
+            assert np.mean(new[on] == expected[on]) > 0.95
+
+
 def test_a_level_hangs_from_the_level_above_or_the_base():
     assert level_parent("skirt_back_0") == "skirt_back"
     assert level_parent("skirt_front_2") == "skirt_front_1"
