@@ -243,7 +243,7 @@ def one_piece_per_label(labels, prob, pairs, max_rounds: int = 50, area=None, mi
     return labels
 
 
-def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_weight: float = 1.0):
+def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_weight: float = 1.0, firm=None):
     """Refined labels from network probabilities.
 
     Parameters
@@ -262,6 +262,9 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
         line (see mesh.topology.seam_line_edges; none without ``pair_continuation``),
         except on predicted panels under SMALL_PANEL_AREA or no wider than
         SEAM_LINE_RINGS rings (1: as everywhere).
+    firm : (m,) bool, optional
+        Faces whose data term keeps its weight near seam lines too: placed on other
+        evidence than the seam lines (a tier seam where gathers stop).
 
     Returns
     -------
@@ -298,6 +301,8 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
         small = panel_area[labels] < SMALL_PANEL_AREA * graph.area.sum()
         thick = np.unique(labels[~transition_zone(labels, pairs, line_rings)])
         kept = small | ~np.isin(labels, thick)
+        if firm is not None:
+            kept |= np.asarray(firm, dtype=bool)
         cost[zone & ~kept & faces_near(pairs[on_line], pairs, m, line_rings)] *= zone_weight
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)

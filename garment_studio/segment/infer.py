@@ -81,12 +81,13 @@ NETWORK_ZONE_RINGS = 16
 NETWORK_ZONE_WEIGHT = 0.03
 
 
-def network_cut(prob, graph, allowed=None) -> np.ndarray:
+def network_cut(prob, graph, allowed=None, firm=None) -> np.ndarray:
     """The graph cut every step of :func:`segment_garment` runs on a data term: the
-    refinement (segment.graphcut.refine) with the network's zone and weight above."""
+    refinement (segment.graphcut.refine) with the network's zone and weight above
+    (``firm`` faces keep their data term's weight)."""
     from garment_studio.segment.graphcut import refine
 
-    return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT)
+    return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT, firm=firm)
 
 
 # Below this probability of the detected garment type, the result says so.
@@ -523,10 +524,10 @@ def segment_garment(
 
         return transfer_face_values(work, prob, garment.vertices, garment.faces)
 
-    def cut(prob, allowed):
+    def cut(prob, allowed, firm=None):
         if not refine:
             return prob.argmax(axis=1)
-        return network_cut(prob, cut_graph, allowed)
+        return network_cut(prob, cut_graph, allowed, firm=firm)
 
     prob, allowed, category = restrict(raw, card, graph, template, category, category_prob)
     if detecting:
@@ -572,16 +573,24 @@ def segment_garment(
         # Face centroids only where a step needs them (12 ms at 28k faces).
         centroids = cache(lambda: normalised_vertices(geometry)[0][geometry.faces].mean(axis=1))
         classes = card["classes"]
+
+        def families(prob, labels):
+            if not mixes_families(labels, classes):
+                return prob, labels, []
+            return one_family(prob, labels, classes, allowed, centroids(), cut_graph, cut)
+
+        # The gores go before the levels are hung (a tiered skirt's gore faces would
+        # keep their tier from the pieces nearest them, skirt_2003_002 93.2 -> 93.7 %), and
+        # again after the halves: a lone level joined to its base may be what makes the
+        # front and back pieces outweigh the gores (a fold model's skirt_2002_001).
+        prob, labels, family_notes = families(prob, labels)
         prob, labels, level_notes = hang_levels(prob, labels, classes, allowed, geometry, cut_graph, cut)
-        notes += level_notes
+        notes += family_notes + level_notes
         if lone_halves(labels, classes, allowed):
             prob, labels, half_notes = pair_halves(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += half_notes
-        # After the halves: a lone level joined to its base may be what makes the front
-        # and back pieces outweigh the gores (a fold model's skirt_2002_001).
-        if mixes_families(labels, classes):
-            prob, labels, family_notes = one_family(prob, labels, classes, allowed, centroids(), cut_graph, cut)
-            notes += family_notes
+        prob, labels, family_notes = families(prob, labels)
+        notes += family_notes
         prob, labels, godet_notes = find_godets(
             prob, labels, classes, allowed, geometry, cut_graph, cut, extend=template is None
         )

@@ -213,7 +213,7 @@ def _tier_seam_height(labels, up, graph, base, level) -> float | None:
 def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     """``(prob, labels, notes)`` with the levels of the sides that hang from the top
     (:func:`hung_from_top`) put back below a base, and the graph cut ``cut(prob,
-    allowed)`` run again: copied from the other side's tiers (:func:`_tiers_across`) where
+    allowed, firm)`` run again (``firm``: the faces whose tier the gathers placed): copied from the other side's tiers (:func:`_tiers_across`) where
     that side has a base and levels that do not hang, and a tier seam no more than
     GATHER_AGREE of the skirt's height from the gathers' (where they show); otherwise
     where the gathers stop (:func:`gathered_seam_height`, the other side too where its
@@ -247,7 +247,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
             if at is not None and abs(at - seam) > GATHER_AGREE * height:
                 redo.append(side)
-    notes = []
+    notes, placed = [], np.zeros(len(labels), dtype=bool)
     for side in redo:
         other = "back" if side == "front" else "front"
         (base, levels), (other_base, other_levels) = pieces[side], pieces[other]
@@ -271,6 +271,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
             if len(tiers) == 2 and seam is not None:
                 target = np.where(up[faces] < seam, tiers[0], tiers[1])
+                placed |= faces
                 notes.append(f"{said}: its tier seam was put where the gathers stop")
             else:
                 target = _tiers_evenly(up, faces, tiers)
@@ -280,7 +281,9 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
         mass = prob[np.ix_(rows, columns)].sum(axis=1)
         prob[np.ix_(rows, columns)] = (1.0 - COPY_CONFIDENCE) / len(columns) * mass[:, None]
         prob[rows, target] += COPY_CONFIDENCE * mass
-    return prob, cut(prob, allowed), notes
+    # The seam lines near a tier seam the gathers placed are the side seams': the data
+    # term keeps its weight there (segment.graphcut.refine's ``firm``).
+    return prob, cut(prob, allowed, firm=placed), notes
 
 
 def mixes_families(labels, classes) -> bool:

@@ -185,6 +185,9 @@ def test_near_a_seam_line_a_confident_network_gives_way():
     # Without seam lines (a scan, a remeshed copy) the weight does nothing.
     plain = replace(graph, pair_continuation=None)
     assert np.array_equal(refine(prob, plain, **kw), refine(prob, plain, rings=NETWORK_ZONE_RINGS))
+    # Faces placed on other evidence (``firm``) keep their data term's weight: the boundary stays.
+    firm = np.abs(g.face_centroids[:, 0] - 0.5) < 0.2
+    assert np.array_equal(refine(prob, graph, firm=firm, **kw), refine(prob, graph, rings=NETWORK_ZONE_RINGS))
 
 
 def test_a_narrow_panel_beside_a_seam_line_keeps_its_weight():

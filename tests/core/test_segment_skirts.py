@@ -47,7 +47,7 @@ def _column(labels):
     return _graph([(i, i + 1) for i in range(len(labels) - 1)], n=len(labels))
 
 
-def _argmax_cut(prob, allowed):
+def _argmax_cut(prob, allowed, firm=None):
     allowed = np.asarray(allowed)
     return allowed[np.argmax(prob[:, allowed], axis=1)]
 
@@ -209,8 +209,8 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     graph = face_pairs(garment)
     everything = np.arange(len(CLASSES))
 
-    def cut(prob, allowed):
-        return network_cut(prob, graph, allowed)
+    def cut(prob, allowed, firm=None):
+        return network_cut(prob, graph, allowed, firm=firm)
 
     assert hung_from_top(truth, CLASSES, graph, everything) == []  # the true labels hang nothing
     hung = truth.copy()
@@ -275,8 +275,8 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
     islands[low & (truth == INDEX["skirt_back"]) & (centroids[:, 0] < 0)] = INDEX["skirt_panel_4"]
     assert np.mean(islands != truth) > 0.05
 
-    def cut(prob, allowed):
-        return network_cut(prob, graph, allowed)
+    def cut(prob, allowed, firm=None):
+        return network_cut(prob, graph, allowed, firm=firm)
 
     _, labels, notes = one_family(_one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
     assert len(notes) == 1
@@ -284,9 +284,9 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
 
 
 def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
-    """segment() hands its labels to the levels' step, the halves', the families' (these
-    two only where their checks find something) and then the godets', and keeps what they
-    return."""
+    """segment() hands its labels to the families' step, the levels', the halves', the
+    families' again (these only where their checks find something) and then the godets',
+    and keeps what they return."""
     from garment_studio.mesh.garment import Garment
     from garment_studio.segment import godets, halves, skirts
     from garment_studio.segment.infer import segment
@@ -311,10 +311,11 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     monkeypatch.setattr(godets, "find_godets", spy("godets"))
     geometry = Garment(vertices=small_sample.vertices, faces=small_sample.faces, units=small_sample.units)
     result = segment(geometry)
-    assert calls == ["levels", "halves", "families", "godets"]
-    assert [n for n in result.notes if n.endswith(" ran")] == ["levels ran", "halves ran", "families ran", "godets ran"]
-    zero = [result.names[k] for k in result.labels[:4]]
-    assert zero == [CLASSES[0]] * 4
+    assert calls == ["families", "levels", "halves", "families", "godets"]
+    ran = ["families ran", "levels ran", "halves ran", "families ran", "godets ran"]
+    assert [n for n in result.notes if n.endswith(" ran")] == ran
+    zero = [result.names[k] for k in result.labels[:5]]
+    assert zero == [CLASSES[0]] * 5
     # Without refinement none of them runs.
     calls.clear()
     segment(geometry, refine=False)

@@ -85,7 +85,7 @@ def test_skirt_pieces_in_plain_words(tiered_tube):
     from garment_studio.segment.halves import pair_halves
     from garment_studio.segment.skirts import hang_levels, one_family
 
-    def argmax_cut(prob, allowed):
+    def argmax_cut(prob, allowed, firm=None):
         return np.asarray(allowed)[np.argmax(prob[:, allowed], axis=1)]
 
     classes = canonical_labels()
