@@ -132,7 +132,7 @@ def hem_faces(boundary, region: np.ndarray, other: np.ndarray, height: np.ndarra
     return np.unique(edge_face[(edge_loop == loop) & region[edge_face]])
 
 
-def _across(dist, centroids, region, pairs, pair_length):
+def pairs_across(dist, centroids, region, pairs, pair_length):
     """``(inside, lo, hi, across)`` per face pair: both faces in ``region`` at a finite
     distance, their lower and higher distance from the hem, and the length the pair's
     shared edge counts across the leg: its length times the share of the step between
@@ -150,12 +150,12 @@ def _across(dist, centroids, region, pairs, pair_length):
 def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
     """Distances from the hem (sorted) of the ring seams below ``limit``, and the flare:
     the girth just above the hem over the girth at the lowest ring (nan without one).
-    Face pairs count across the leg as :func:`_across` says.
+    Face pairs count across the leg as :func:`pairs_across` says.
     """
     from scipy.ndimage import gaussian_filter1d
 
     n_bins = max(1, int(np.floor(limit / BIN - 0.5)) + 1)  # bins whose centre lies below limit
-    inside, lo, hi, across = _across(dist, centroids, region, pairs, pair_length)
+    inside, lo, hi, across = pairs_across(dist, centroids, region, pairs, pair_length)
     mid = 0.5 * (lo + hi)
     line = inside & on_line & (mid < limit)
     hist = np.bincount((mid[line] / BIN).astype(np.int64), weights=across[line], minlength=n_bins)[:n_bins]
@@ -187,9 +187,9 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
 
 def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_line) -> float:
     """The share of a ring seam's length (its seam-line face pairs within WINDOW bins of
-    the distance ``ring`` from the hem, counted across the leg as :func:`_across` says)
+    the distance ``ring`` from the hem, counted across the leg as :func:`pairs_across` says)
     that runs through one labelled piece, both faces the same label: a seam cannot."""
-    inside, lo, hi, across = _across(dist, centroids, region, pairs, pair_length)
+    inside, lo, hi, across = pairs_across(dist, centroids, region, pairs, pair_length)
     near = inside & on_line & (np.abs(0.5 * (lo + hi) - ring) <= (WINDOW + 0.5) * BIN)
     same = labels[pairs[near, 0]] == labels[pairs[near, 1]]
     return float(across[near][same].sum() / max(across[near].sum(), 1e-300))

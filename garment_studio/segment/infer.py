@@ -472,6 +472,7 @@ def segment_garment(
     from garment_studio.segment.godets import find_godets
     from garment_studio.segment.halves import lone_halves, pair_halves
     from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
+    from garment_studio.segment.waist import close_waistband
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -590,7 +591,8 @@ def segment_garment(
             prob, labels, half_notes = pair_halves(prob, labels, classes, allowed, centroids(), cut_graph, cut)
             notes += half_notes
         prob, labels, family_notes = families(prob, labels)
-        notes += family_notes
+        prob, labels, waist_notes = close_waistband(prob, labels, classes, allowed, geometry, cut_graph, cut)
+        notes += family_notes + waist_notes
         prob, labels, godet_notes = find_godets(
             prob, labels, classes, allowed, geometry, cut_graph, cut, extend=template is None
         )

@@ -1,0 +1,145 @@
+"""A dress's waistband between the two ring seams at its waist.
+
+A GarmentCode dress with a waistband is a bodice, a waistband and a skirt, one above
+the other: the waistband's seams go all the way round the body, and a mesh
+simulated panel by panel shows them as ring seams (seam lines at one surface
+distance from the hem, found as segment.bands finds a trouser leg's).  A network
+unsure of the waistband leaves gaps in it, through which the bodice runs down into
+the skirt: the godet dress dress_1001_001's front waistband (after segment.halves
+completed it) was a strip with the right-front bodice going round its end and
+spreading 673 faces over the skirt, though the labels' waistband sat at the right
+height (its 10th-90th percentile distances from the hem within 0.001 of the truth's).
+
+Where two ring seams show around the garment's body within WAIST_WIDTH of each
+other and bracket the labels' waistband (its median distance from the hem between
+them), every face between them is the waistband, none below them the bodice and
+none above them the skirt: a face labelled against that gets the label of the
+nearest face labelled as its place allows, and the graph cut runs again.  Faces
+within MARGIN of a ring seam keep their labels for the cut to settle on the seam.  Of the corpus's dresses, the two rings show on
+dress_1001_001 only; on the others the seam under a gathered skirt does not (the
+skirt wrinkles instead).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+WAISTBAND_CLASS = re.compile(r"waistband_(front|back)$")
+BODICE_CLASS = re.compile(r"torso_")
+SKIRT_CLASS = re.compile(r"skirt_")
+# The two ring seams of a waistband lie at most this far apart (the garment's scale):
+# the corpus's waistbands are 0.02-0.12 wide.
+WAIST_WIDTH = 0.15
+# A ring seam's edges lie within RING_REACH of its distance from the hem (the
+# corpus's ringed waistband: its true seams 0.027 off at most); a face within MARGIN
+# of the ring's nearest edge keeps its label for the cut to settle (the true labels
+# reach 0.02 past it).
+RING_REACH = 0.03
+MARGIN = 0.025
+# A relabelled face gets this probability for its new class.
+WAIST_CONFIDENCE = 0.9
+
+
+def waist_rings(labels, classes, garment, graph):
+    """``(lower, upper, dist, body)``: per face, the distances from the hem of the two
+    ring seams around the waistband the labels have, where they pass nearest the face,
+    and the face's own distance from the hem (inf off the body); and the body's faces
+    (bodice, waistband and skirt, bool).  None where the labels have no waistband, the
+    garment no hem below it, or no two ring seams bracket it (see the module)."""
+    from scipy.spatial import cKDTree
+
+    from garment_studio.mesh.topology import seam_line_edges
+    from garment_studio.segment.bands import boundary_edges, hem_faces, pairs_across, ring_seams
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import region_distances
+
+    kinds = np.array(
+        [
+            3 if WAISTBAND_CLASS.match(c) else 2 if BODICE_CLASS.match(c) else 1 if SKIRT_CLASS.match(c) else 0
+            for c in classes
+        ]
+    )
+    kind = kinds[labels]
+    if graph.pair_continuation is None or not (kind == 3).any() or not (kind == 1).any() or not (kind == 2).any():
+        return None
+    on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+    if not on_line.any():
+        return None
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    body = kind > 0
+    hem = hem_faces(boundary_edges(V, garment.faces), body, np.zeros_like(body), height=centroids[:, 1])
+    if not len(hem):
+        return None
+    rows, from_hem = region_distances(centroids, body, graph.pairs, [hem])
+    dist = np.full(len(labels), np.inf)
+    dist[rows] = from_hem[0]
+    reach = dist[np.isfinite(dist)]
+    rings, _ = ring_seams(dist, centroids, body, graph.pairs, graph.pair_length, on_line, float(reach.max()))
+    waistband = dist[(kind == 3) & np.isfinite(dist)]
+    if not len(waistband):
+        return None
+    at = float(np.median(waistband))
+    for lower, upper in zip(rings[:-1], rings[1:], strict=True):
+        if lower < at < upper and upper - lower <= WAIST_WIDTH:
+            break
+    else:
+        return None
+    # Each face's own height of each ring seam: that of the nearest seam-line edge
+    # running round the body (not up it, as a godet's seams do) within RING_REACH of
+    # the ring (the seam wanders round the body).
+    a, b = graph.pairs[:, 0], graph.pairs[:, 1]
+    inside, lo, hi, across = pairs_across(dist, centroids, body, graph.pairs, graph.pair_length)
+    mid = 0.5 * (lo + hi)
+    heights = []
+    for ring in (lower, upper):
+        edges = np.flatnonzero(
+            on_line & inside & (across >= 0.5 * graph.pair_length) & (np.abs(mid - ring) <= RING_REACH)
+        )
+        where = 0.5 * (centroids[a[edges]] + centroids[b[edges]])
+        heights.append(mid[edges][cKDTree(where).query(centroids)[1]])
+    return heights[0], heights[1], dist, body
+
+
+def close_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
+    """``(prob, labels, notes)`` with the body's faces put on their side of the waist's
+    ring seams (see the module) and the graph cut ``cut(prob, allowed)`` run again, or
+    everything as it was where :func:`waist_rings` finds no waist."""
+    from scipy.spatial import cKDTree
+
+    from garment_studio.segment.features import normalised_vertices
+
+    found = waist_rings(labels, classes, garment, cut_graph)
+    if found is None:
+        return prob, labels, []
+    lower, upper, dist, body = found
+    allowed_set = set(np.asarray(allowed, dtype=np.int64).tolist())
+    pattern = {"skirt": SKIRT_CLASS, "waistband": WAISTBAND_CLASS, "bodice": BODICE_CLASS}
+    columns = {
+        place: [i for i, c in enumerate(classes) if p.match(c) and i in allowed_set] for place, p in pattern.items()
+    }
+    near_ring = (np.abs(dist - lower) <= MARGIN) | (np.abs(dist - upper) <= MARGIN)
+    place = np.where(dist < lower, "skirt", np.where(dist > upper, "bodice", "waistband"))
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    body_cols = [i for cols in columns.values() for i in cols]
+    prob = np.array(prob, dtype=np.float64, copy=True)
+    moved = 0.0
+    for name, cols in columns.items():
+        here = body & ~near_ring & (place == name)
+        wrong = here & ~np.isin(labels, cols)
+        right = np.flatnonzero(here & np.isin(labels, cols))
+        if not wrong.any() or not len(right):
+            continue
+        rows = np.flatnonzero(wrong)
+        target = labels[right[cKDTree(centroids[right]).query(centroids[rows])[1]]]
+        mass = prob[np.ix_(rows, body_cols)].sum(axis=1)
+        prob[np.ix_(rows, body_cols)] = (1.0 - WAIST_CONFIDENCE) / len(body_cols) * mass[:, None]
+        prob[rows, target] += WAIST_CONFIDENCE * mass
+        moved += float(cut_graph.area[rows].sum())
+    if moved == 0.0:
+        return prob, labels, []
+    share = 100 * moved / float(cut_graph.area[body].sum())
+    note = f"{share:.0f} % of the body lay on the wrong side of the waistband's ring seams: it went to its side"
+    return prob, cut(prob, allowed), [note]
