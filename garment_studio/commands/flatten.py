@@ -198,7 +198,8 @@ def run(args) -> int:
     print(
         f"{len(pattern.pieces)} pieces in {step.elapsed:.2f} s: D {t['D']:.4f}, shear {t['shear_mean_deg']:.2f} deg, "
         f"straightness {t['straightness_max_mm']:.2f} mm, splines {t['spline_max_mm']:.2f} mm, "
-        f"symmetry {t['symmetry_max_mm']:.2f} mm, plain seams {t['seam_mismatch_max_mm']:.2f} mm, flipped {t['flipped']}"
+        f"symmetry {t['enforced_symmetry_max_mm']:.2f} mm held ({t['symmetry_max_mm']:.2f} mm over every pair), "
+        f"plain seams {t['seam_mismatch_max_mm']:.2f} mm, flipped {t['flipped']}"
     )
     if "truth_rms_share_mean" in t:
         print(
