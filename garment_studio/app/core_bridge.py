@@ -441,7 +441,7 @@ _NOTE_WORDS = (
         "to the pieces beside them (check the side seams in the 3D view).",
     ),
     (
-        r"(\d+) % of the body lay on the wrong side of the waistband's ring seams",
+        r"([0-9.]+) % of the garment lay on the wrong side of the waistband's ring seams",
         "The seams of the mesh show the waistband all the way round, but the model ran the bodice or the skirt "
         "past it: {1} % of the garment went to its side of the waistband (check the waist in the 3D view).",
     ),

@@ -214,7 +214,8 @@ def labelled_gathers(labels, parts, region, dist, rings, roughness, graph) -> bo
         if below.any() and above.any():
             rough_below = np.average(roughness[below], weights=graph.area[below])
             rough_above = np.average(roughness[above], weights=graph.area[above])
-            if max(rough_below, rough_above) >= GATHERED_STEP * min(rough_below, rough_above):
+            rougher, smoother = max(rough_below, rough_above), min(rough_below, rough_above)
+            if rougher > 0 and rougher >= GATHERED_STEP * smoother:
                 return True
     return False
 

@@ -460,8 +460,8 @@ def segment_garment(
         built-in template name or a template file); None detects the garment type.
     refine : bool
         Run the graph-cut boundary refinement (without it, the garment type, a gored
-        skirt's gores, trouser legs' bands, skirt levels, bands' lone halves and godets are
-        the network's: the seam-line checks need the cut).
+        skirt's gores, trouser legs' bands, skirt levels, bands' lone halves, a dress's
+        waistband and godets are the network's: the seam-line checks need the cut).
     category : str, optional
         Garment type to restrict to when no template is given (skips detection).
     mirror_average : bool
@@ -598,8 +598,8 @@ def segment_garment(
         )
         notes += godet_notes
     timings["graphcut"] = time.perf_counter() - t
-    # The confidence is the final data term's: where the gore, band, skirt, halves and godet
-    # steps rewrote it, their own confidence (up to 0.9 on a piece they placed), not the network's.
+    # The confidence is the final data term's: where the gore, band, skirt, halves, waist and
+    # godet steps rewrote it, their own confidence (up to 0.9 on a piece they placed), not the network's.
     confidence = prob[np.arange(len(labels)), labels]
     if float(np.mean(confidence)) < LOW_CONFIDENCE:
         notes.append(

@@ -164,7 +164,9 @@ def gathered_seam_height(up, roughness, area, region) -> float | None:
         return None
     k = np.minimum((up[rows] / height * GATHER_BINS).astype(np.int64), GATHER_BINS - 1)
     weight = np.bincount(k, area[rows], GATHER_BINS)
-    profile = np.bincount(k, area[rows] * roughness[rows], GATHER_BINS) / np.maximum(weight, 1e-18)
+    if not np.all(weight > 0):
+        return None  # a mesh too coarse for the bins: no profile to read
+    profile = np.bincount(k, area[rows] * roughness[rows], GATHER_BINS) / weight
     profile = np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
     w = GATHER_WINDOW
     # A step: the roughest of the w bins below against the median of the 2w above (the
@@ -174,7 +176,7 @@ def gathered_seam_height(up, roughness, area, region) -> float | None:
         (profile[s - w : s].max() / max(float(np.median(profile[s : s + 2 * w])), 1e-18), s)
         for s in range(w, GATHER_BINS - 2 * w + 1)
     )
-    if contrast < GATHER_CONTRAST:
+    if contrast < GATHER_CONTRAST or not profile.max() > 0:
         return None
     peak, above = s - w + int(np.argmax(profile[s - w : s])), float(np.median(profile[s : s + 2 * w]))
     level = above + GATHER_FALL * (profile[peak] - above)
@@ -236,17 +238,17 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     skirt = on_side["front"] | on_side["back"]
     up = _height_above_hem(V, garment.faces, cut_graph, skirt)
     seam = None if up is None else gathered_seam_height(up, face_roughness(cut_graph), cut_graph.area, skirt)
-    # A side that does not hang, but whose tier seam the gathers contradict, is redone too.
+    # A side that does not hang, with one level, whose tier seam the gathers contradict,
+    # is redone too (the gathers place one tier seam; a side with more keeps its tiers).
     redo = list(hung)
-    if seam is not None:
-        height = float(up[skirt & np.isfinite(up)].max())
-        for side in SIDES:
-            base, levels = pieces[side]
-            if side in hung or base not in present or not levels or levels[0] not in present:
-                continue
-            at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
-            if at is not None and abs(at - seam) > GATHER_AGREE * height:
-                redo.append(side)
+    height = float(up[skirt & np.isfinite(up)].max()) if seam is not None else 0.0
+    for side in SIDES if seam is not None else ():
+        base, levels = pieces[side]
+        if side in hung or base not in present or not levels or [c for c in levels if c in present] != [levels[0]]:
+            continue
+        at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
+        if at is not None and abs(at - seam) > GATHER_AGREE * height:
+            redo.append(side)
     notes, placed = [], np.zeros(len(labels), dtype=bool)
     for side in redo:
         other = "back" if side == "front" else "front"
@@ -271,7 +273,8 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
             tiers = [base, *levels[: len(had)]][::-1]  # from the hem up
             if len(tiers) == 2 and seam is not None:
                 target = np.where(up[faces] < seam, tiers[0], tiers[1])
-                placed |= faces
+                # Near the seam placed, the data term keeps its weight (see the return).
+                placed |= faces & (np.abs(up - seam) <= GATHER_AGREE * height)
                 notes.append(f"{said}: its tier seam was put where the gathers stop")
             else:
                 target = _tiers_evenly(up, faces, tiers)
@@ -281,8 +284,8 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
         mass = prob[np.ix_(rows, columns)].sum(axis=1)
         prob[np.ix_(rows, columns)] = (1.0 - COPY_CONFIDENCE) / len(columns) * mass[:, None]
         prob[rows, target] += COPY_CONFIDENCE * mass
-    # The seam lines near a tier seam the gathers placed are the side seams': the data
-    # term keeps its weight there (segment.graphcut.refine's ``firm``).
+    # The seam lines near a tier seam the gathers placed are the side seams', which would
+    # pull it along them: the data term keeps its weight there (refine's ``firm``).
     return prob, cut(prob, allowed, firm=placed), notes
 
 

@@ -12,12 +12,14 @@ height (its 10th-90th percentile distances from the hem within 0.001 of the trut
 
 Where two ring seams show around the garment's body within WAIST_WIDTH of each
 other and bracket the labels' waistband (its median distance from the hem between
-them), every face between them is the waistband, none below them the bodice and
-none above them the skirt: a face labelled against that gets the label of the
-nearest face labelled as its place allows, and the graph cut runs again.  Faces
-within MARGIN of a ring seam keep their labels for the cut to settle on the seam.  Of the corpus's dresses, the two rings show on
-dress_1001_001 only; on the others the seam under a gathered skirt does not (the
-skirt wrinkles instead).
+them), the faces between them are the waistband, those below them the skirt and
+those above them the bodice: a face labelled otherwise gets the label of the
+nearest face labelled as its place allows (in the waistband, the half of its own
+side of the body), and the graph cut runs again.  Faces within MARGIN of a ring
+seam keep their labels for the cut to settle on the seam.  Three other corpus
+dresses have a waistband: dress_2001_003 and dress_2002_004, whose skirts are
+gathered onto it (their waistband's top ring shows, the seam under the gathers
+does not: the skirt wrinkles instead), and rand1_002, whose waist shows no ring.
 """
 
 from __future__ import annotations
@@ -98,6 +100,8 @@ def waist_rings(labels, classes, garment, graph):
         edges = np.flatnonzero(
             on_line & inside & (across >= 0.5 * graph.pair_length) & (np.abs(mid - ring) <= RING_REACH)
         )
+        if not len(edges):
+            return None  # the ring's seam lines run up the body more than round it
         where = 0.5 * (centroids[a[edges]] + centroids[b[edges]])
         heights.append(mid[edges][cKDTree(where).query(centroids)[1]])
     return heights[0], heights[1], dist, body
@@ -126,20 +130,28 @@ def close_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
     body_cols = [i for cols in columns.values() for i in cols]
     prob = np.array(prob, dtype=np.float64, copy=True)
     moved = 0.0
+    index = {c: i for i, c in enumerate(classes)}
     for name, cols in columns.items():
-        here = body & ~near_ring & (place == name)
+        here = body & np.isfinite(dist) & ~near_ring & (place == name)
         wrong = here & ~np.isin(labels, cols)
         right = np.flatnonzero(here & np.isin(labels, cols))
         if not wrong.any() or not len(right):
             continue
         rows = np.flatnonzero(wrong)
         target = labels[right[cKDTree(centroids[right]).query(centroids[rows])[1]]]
+        if name == "waistband":
+            # The face's own side of the body (its class says front or back) picks the
+            # waistband's half: where the labels have one half, the nearest is that one.
+            for side in ("front", "back"):
+                half = index.get(f"waistband_{side}", -1)
+                if half in cols:
+                    target = np.where([f"_{side}" in classes[c] for c in labels[rows]], half, target)
         mass = prob[np.ix_(rows, body_cols)].sum(axis=1)
         prob[np.ix_(rows, body_cols)] = (1.0 - WAIST_CONFIDENCE) / len(body_cols) * mass[:, None]
         prob[rows, target] += WAIST_CONFIDENCE * mass
         moved += float(cut_graph.area[rows].sum())
     if moved == 0.0:
         return prob, labels, []
-    share = 100 * moved / float(cut_graph.area[body].sum())
-    note = f"{share:.0f} % of the body lay on the wrong side of the waistband's ring seams: it went to its side"
+    share = 100 * moved / float(cut_graph.area.sum())
+    note = f"{share:.1f} % of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
     return prob, cut(prob, allowed), [note]

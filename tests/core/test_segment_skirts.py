@@ -153,6 +153,27 @@ def test_the_other_sides_tiers_are_copied_where_they_agree_with_the_gathers(tier
             assert np.mean(new[on] == expected[on]) > 0.95
 
 
+def test_a_side_with_two_levels_keeps_them_and_lends_them(tiered_tube):
+    # The back's three tiers right (level 1 below the gathers at 20, level 0 up to 40, the
+    # base above); the front hangs its levels from the waistband.  The gathers place one
+    # tier seam: the back is not redone, and the front copies it.
+    garment, graph, labels, y = tiered_tube("level", "level", gathered_below=20.0)
+    back = np.asarray(garment.labels) == 1
+    skirt = y < 55
+    truth = labels.copy()
+    for side, on in (("front", ~back), ("back", back)):
+        truth[on & skirt & (y <= 20)] = INDEX[f"skirt_{side}_1"]
+        truth[on & skirt & (y > 40)] = INDEX[f"skirt_{side}"]
+    hung = np.where(~back & skirt & (y <= 20), INDEX["skirt_front_1"], np.where(back, truth, labels))
+    everything = np.arange(len(CLASSES))
+    _, new, notes = hang_levels(tiered_tube.prob(hung), hung, CLASSES, everything, garment, graph, _argmax_cut)
+    assert notes == [
+        "the skirt front 0 hung from the top, not from the skirt front: its tiers were copied from the back's"
+    ]
+    assert np.array_equal(new[back], truth[back])
+    assert np.mean(new[skirt] == truth[skirt]) > 0.97
+
+
 def test_a_level_hangs_from_the_level_above_or_the_base():
     assert level_parent("skirt_back_0") == "skirt_back"
     assert level_parent("skirt_front_2") == "skirt_front_1"
@@ -285,10 +306,10 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
 
 def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     """segment() hands its labels to the families' step, the levels', the halves', the
-    families' again (these only where their checks find something) and then the godets',
-    and keeps what they return."""
+    families' again (these only where their checks find something), the waist's and
+    then the godets', and keeps what they return."""
     from garment_studio.mesh.garment import Garment
-    from garment_studio.segment import godets, halves, skirts
+    from garment_studio.segment import godets, halves, skirts, waist
     from garment_studio.segment.infer import segment
 
     calls = []
@@ -309,13 +330,13 @@ def test_segmentation_runs_the_skirt_steps_in_order(small_sample, monkeypatch):
     monkeypatch.setattr(skirts, "mixes_families", lambda *args: True)
     monkeypatch.setattr(skirts, "one_family", spy("families"))
     monkeypatch.setattr(godets, "find_godets", spy("godets"))
+    monkeypatch.setattr(waist, "close_waistband", spy("waist"))
     geometry = Garment(vertices=small_sample.vertices, faces=small_sample.faces, units=small_sample.units)
     result = segment(geometry)
-    assert calls == ["families", "levels", "halves", "families", "godets"]
-    ran = ["families ran", "levels ran", "halves ran", "families ran", "godets ran"]
-    assert [n for n in result.notes if n.endswith(" ran")] == ran
-    zero = [result.names[k] for k in result.labels[:5]]
-    assert zero == [CLASSES[0]] * 5
+    assert calls == ["families", "levels", "halves", "families", "waist", "godets"]
+    assert [n for n in result.notes if n.endswith(" ran")] == [f"{c} ran" for c in calls]
+    zero = [result.names[k] for k in result.labels[:6]]
+    assert zero == [CLASSES[0]] * 6
     # Without refinement none of them runs.
     calls.clear()
     segment(geometry, refine=False)

@@ -67,7 +67,24 @@ def test_a_bodice_through_a_gap_in_the_waistband_goes_back_above_it(ringed_dress
     _, labels, notes = close_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
     # (worded as the app's plain-words test has it)
     assert len(notes) == 1 and notes[0].endswith(
-        "of the body lay on the wrong side of the waistband's ring seams: it went to its side"
+        "of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
     )
     # As the cut leaves the true labels (which it moves on 1.6 % of the faces elsewhere).
     assert np.mean(labels == cut(_one_hot(truth), EVERYTHING)) > 0.995
+
+
+def test_a_missing_waistband_half_comes_back_on_its_own_side(ringed_dress):
+    """The front waistband labelled as the bodice: the faces between the rings there are
+    the front half, not the back half the labels have (the nearest waistband faces)."""
+    garment, graph, truth = ringed_dress
+    x = garment.vertices[garment.faces].mean(axis=1)[:, 0]
+    front = truth == INDEX["waistband_front"]
+    bodice = np.where(x < 0, INDEX["torso_front_right"], INDEX["torso_front_left"])
+    wrong = np.where(front, bodice, truth)
+
+    def cut(prob, allowed):
+        return network_cut(prob, graph, allowed)
+
+    _, labels, _ = close_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
+    assert np.mean(labels[front] == INDEX["waistband_front"]) > 0.9  # 461 of 499
+    assert not np.any(labels[front] == INDEX["waistband_back"])

@@ -21,7 +21,7 @@ GODETS = (
     "the skirt back had 2 godets at its hem, bounded by seam lines, which the network did not label "
     "(check them in the 3D view)"
 )
-WAIST = "4 % of the body lay on the wrong side of the waistband's ring seams: it went to its side"
+WAIST = "4.2 % of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
 GODET = (
     "the skirt front had a godet at its hem, bounded by seam lines, which the network did not label "
     "(check it in the 3D view)"
@@ -70,7 +70,7 @@ def test_notes_in_plain_words():
     assert "61 % of the garment was relabelled" in words[5]
     assert words[6].startswith("The seams of the mesh show 2 godets let into the skirt back at the hem")
     assert words[7].startswith("The seams of the mesh show a godet let into the skirt front at the hem")
-    assert words[8].endswith("4 % of the garment went to its side of the waistband (check the waist in the 3D view).")
+    assert words[8].endswith("4.2 % of the garment went to its side of the waistband (check the waist in the 3D view).")
 
 
 def test_lone_band_halves_in_plain_words():
