@@ -309,13 +309,21 @@ def seam_evidence(fit, head_fit) -> bool:
     return fit[0] >= SEAM_EVIDENCE_PRECISION and fit[1] >= head_fit[1] and _f1(fit) > SEAM_EVIDENCE_GAIN * _f1(head_fit)
 
 
+# A gore recount's boundaries run on seam lines for at least this share of their
+# length, also where the labels call the skirt gored: the corpus's gored garments
+# 0.37-0.70 (shipped and fold models); 11 gores counted on the coarse circle skirt
+# skirt_2002_001 (2k faces), which a fold model took for gored, 0.08.
+GORE_MIN_PRECISION = 0.2
+
+
 def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template, cut):
     """``(prob, labels, note or None)`` with a gored skirt's gores counted and numbered
     on the mesh's seam lines (segment.gores), or None to keep ``labels``.
 
     Taken where the labels call the skirt gored; otherwise only on
     :func:`seam_evidence` against ``labels`` on the skirt (the seams found may be
-    godets').  With a ``template``, only if the gores found are its gores, its
+    godets'); never where its boundaries run on seam lines for less than
+    GORE_MIN_PRECISION of their length.  With a ``template``, only if the gores found are its gores, its
     required ones all there.  ``cut(prob, allowed)`` runs the graph cut.
     """
     from garment_studio.segment.gores import GORE_CLASS, gore_data_term
@@ -330,10 +338,11 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
         if not found <= set(gores) or not {g for g, optional in gores.items() if not optional} <= found:
             return None  # the template has other gores than the seams show
     gore_labels = cut(recount.prob, np.union1d(allowed, recount.columns))
-    if not recount.called_gored and not seam_evidence(
-        seam_line_fit(gore_labels, cut_graph, recount.region), seam_line_fit(labels, cut_graph, recount.region)
-    ):
+    fit = seam_line_fit(gore_labels, cut_graph, recount.region)
+    if not recount.called_gored and not seam_evidence(fit, seam_line_fit(labels, cut_graph, recount.region)):
         return None
+    if fit[0] < GORE_MIN_PRECISION:
+        return None  # the "seams" counted are no seams the gores' boundaries can follow
     network_gores = sum(bool(GORE_CLASS.match(classes[i])) for i in np.unique(labels))
     changed = float(cut_graph.area[gore_labels != labels].sum() / cut_graph.area.sum())
     note = None

@@ -200,3 +200,22 @@ def test_a_gore_seam_the_labels_half_miss_counts_where_they_call_the_skirt_gored
     assert len(angles) == 6 and np.all(np.abs(off) <= 1.0), angles
     # Where they do not (a godet skirt's partial seams would pass), the weak seam does not count.
     assert len(_seam_angles(lines)) == 5
+
+
+def test_gores_whose_boundaries_miss_the_seam_lines_are_refused(gored, monkeypatch):
+    """Even where the labels call the skirt gored, the recount must run its boundaries on
+    seam lines (GORE_MIN_PRECISION): the true gores do (0.37-0.70 of their length on the
+    corpus), eleven "gores" a fold model's labels had counted on a coarse circle skirt's
+    stray chains did not (0.08)."""
+    from garment_studio.segment import infer
+    from garment_studio.segment.graphcut import seam_line_fit
+
+    garment, truth, gores = gored
+    graph = face_pairs(garment)
+    wrong = _renumbered(truth, lambda k: 1 + k // 2)
+    everything = np.arange(len(CLASSES))
+    taken = infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph))
+    assert taken is not None
+    assert seam_line_fit(taken[1], graph)[0] > infer.GORE_MIN_PRECISION
+    monkeypatch.setattr(infer, "GORE_MIN_PRECISION", 0.99)
+    assert infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph)) is None
