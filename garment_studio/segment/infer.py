@@ -323,8 +323,9 @@ def recount_gores(prob, labels, classes, geometry, cut_graph, allowed, template,
     Taken where the labels call the skirt gored; otherwise only on
     :func:`seam_evidence` against ``labels`` on the skirt (the seams found may be
     godets'); never where its boundaries run on seam lines for less than
-    GORE_MIN_PRECISION of their length.  With a ``template``, only if the gores found are its gores, its
-    required ones all there.  ``cut(prob, allowed)`` runs the graph cut.
+    GORE_MIN_PRECISION of their length.  With a ``template``, only if the gores found
+    are its gores, its required ones all there.  ``cut(prob, allowed)`` runs the graph
+    cut.
     """
     from garment_studio.segment.gores import GORE_CLASS, gore_data_term
     from garment_studio.segment.graphcut import seam_line_fit

@@ -215,12 +215,15 @@ def _tier_seam_height(labels, up, graph, base, level) -> float | None:
 def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     """``(prob, labels, notes)`` with the levels of the sides that hang from the top
     (:func:`hung_from_top`) put back below a base, and the graph cut ``cut(prob,
-    allowed, firm)`` run again (``firm``: the faces whose tier the gathers placed): copied from the other side's tiers (:func:`_tiers_across`) where
-    that side has a base and levels that do not hang, and a tier seam no more than
-    GATHER_AGREE of the skirt's height from the gathers' (where they show); otherwise
-    where the gathers stop (:func:`gathered_seam_height`, the other side too where its
-    tier seam is that far off them), or spaced evenly up the side where none show
-    (:func:`_tiers_evenly`).  ``garment`` the mesh the labels label."""
+    allowed, firm)`` run again (``firm``: the faces near a tier seam the gathers placed).
+
+    A hung side copies the other side's tiers (:func:`_tiers_across`) where that side
+    has a base and levels that do not hang, and a tier seam no more than GATHER_AGREE of
+    the skirt's height from the gathers' (where they show); otherwise its tier seam goes
+    where the gathers stop (:func:`gathered_seam_height`; the other side's too where it
+    has one level and its seam lies that far off them), or its tiers are spaced evenly
+    up the side where none show (:func:`_tiers_evenly`).  ``garment`` the mesh the
+    labels label."""
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.features import face_roughness, normalised_vertices
 
@@ -241,14 +244,16 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     # A side that does not hang, with one level, whose tier seam the gathers contradict,
     # is redone too (the gathers place one tier seam; a side with more keeps its tiers).
     redo = list(hung)
-    height = float(up[skirt & np.isfinite(up)].max()) if seam is not None else 0.0
-    for side in SIDES if seam is not None else ():
-        base, levels = pieces[side]
-        if side in hung or base not in present or not levels or [c for c in levels if c in present] != [levels[0]]:
-            continue
-        at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
-        if at is not None and abs(at - seam) > GATHER_AGREE * height:
-            redo.append(side)
+    if seam is not None:
+        height = float(up[skirt & np.isfinite(up)].max())
+        for side in SIDES:
+            base, levels = pieces[side]
+            one_level = bool(levels) and [c for c in levels if c in present] == [levels[0]]
+            if side in hung or base not in present or not one_level:
+                continue
+            at = _tier_seam_height(labels, up, cut_graph, base, levels[0])
+            if at is not None and abs(at - seam) > GATHER_AGREE * height:
+                redo.append(side)
     notes, placed = [], np.zeros(len(labels), dtype=bool)
     for side in redo:
         other = "back" if side == "front" else "front"
