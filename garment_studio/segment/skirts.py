@@ -102,15 +102,19 @@ def _contact(labels, graph, ours, theirs) -> float:
 def hung_from_top(labels, classes, cut_graph, allowed) -> list[str]:
     """The sides (``"front"``, ``"back"``) whose levels touch the side's top pieces (its
     waistband half, its bodice pieces) along more than HUNG_SHARE of the boundary the
-    side's skirt pieces share with them.  Only sides whose base is allowed (``allowed``:
-    class indices) count."""
+    side's skirt pieces share with them, or that have levels and no base at all (a level
+    hangs from a base: a fold model labelled skirt_2003_002's whole front level 0, and
+    no front waistband for it to touch).  Only sides whose base is allowed
+    (``allowed``: class indices) count."""
     present = set(np.unique(labels).tolist())
     allowed = set(np.asarray(allowed, dtype=np.int64).tolist())
     out = []
     for side in SIDES:
         base, levels = side_classes(classes, side)
         top = [i for i, c in enumerate(classes) if re.match(rf"(waistband|torso)_{side}", c) and i in present]
-        if base in allowed and top:
+        if base in allowed and base not in present and present & set(levels):
+            out.append(side)
+        elif base in allowed and top:
             level_contact = _contact(labels, cut_graph, levels, top)
             if level_contact > HUNG_SHARE * (level_contact + _contact(labels, cut_graph, [base], top)):
                 out.append(side)

@@ -59,16 +59,19 @@ def test_levels_hang_from_the_top_where_they_touch_it():
     assert hung_from_top(hung, TIER_CLASSES, _column(hung), everything) == ["front"]
     # From a bodice too (a dress).
     assert hung_from_top(np.array([7, 2, 3]), TIER_CLASSES, _column([7, 2, 3]), everything) == ["front"]
-    # With the base between them, or no level at all, or no top piece, or a base the
-    # labels may not use, or the top piece the other side's: nothing to move.
+    # With the base between them, or no level at all, or a base the labels may not use:
+    # nothing to move.
     for labels, allowed in (
         (np.array([0, 1, 2, 3]), everything),
         (np.array([0, 1, 1]), everything),
-        (np.array([2, 2, 3]), everything),
         (hung, np.array([0, 2, 3])),
-        (np.array([6, 2, 3]), everything),
+        (np.array([1, 2, 3]), everything),
     ):
         assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == []
+    # Levels and no base at all hang from nothing, with or without a top piece (its own
+    # side's or the other side's) to touch: as a fold model labelled skirt_2003_002's front.
+    for labels in (np.array([2, 2, 3]), np.array([6, 2, 3])):
+        assert hung_from_top(labels, TIER_CLASSES, _column(labels), everything) == ["front"]
     # The waistband (face 0) touches the base (face 1) and the level (face 2): a level
     # touching it along more than HUNG_SHARE of the two together hangs from it.
     labels = np.array([0, 1, 2])
