@@ -415,6 +415,10 @@ _NOTE_WORDS = (
         "copied from the {3}'s (check the tier seams in the 3D view).",
     ),
     (
+        r"the (.+?) had no (.+?) above it: (its .+?)(?: \(no seam shows them\))?$",
+        "The model gave the {1} no {2} above it to hang from: {3} (check the tier seams in the 3D view).",
+    ),
+    (
         r"the (.+?)'s tier seam was off the gathers: its tier seam was put where the gathers stop",
         "Moved the {1}'s tier seam to where the gathers' wrinkles stop: the model had put it elsewhere "
         "(check it in the 3D view).",

@@ -8,7 +8,8 @@ tiered designs, one with a short base over a long level and one with a long base
 over a short level, and the shipped model, trained on the first, gives the
 second's whole front to the level and the back's sides too: levels hanging from the
 waistband, which no tiered skirt has.  Where the labels hang a side's levels from
-its top piece (its half of the waistband or bodice), and the other side has a base
+its top piece (its half of the waistband or bodice), or give a side levels and no
+base at all (which hang from nothing), and the other side has a base
 and levels that do not, the hung side takes the other side's tiers at the
 same distance up from the hem: the tiers go round the skirt, and a level is as long
 front and back where the base above it may not be (on the corpus's tiered skirts
@@ -99,20 +100,20 @@ def _contact(labels, graph, ours, theirs) -> float:
     return float(graph.pair_length[touch].sum())
 
 
-def hung_from_top(labels, classes, cut_graph, allowed) -> list[str]:
+def hung_from_top(labels, classes, cut_graph, allowed, bare: bool = True) -> list[str]:
     """The sides (``"front"``, ``"back"``) whose levels touch the side's top pieces (its
     waistband half, its bodice pieces) along more than HUNG_SHARE of the boundary the
     side's skirt pieces share with them, or that have levels and no base at all (a level
     hangs from a base: a fold model labelled skirt_2003_002's whole front level 0, and
-    no front waistband for it to touch).  Only sides whose base is allowed
-    (``allowed``: class indices) count."""
+    no front waistband for it to touch; not with ``bare`` False).  Only sides whose base
+    is allowed (``allowed``: class indices) count."""
     present = set(np.unique(labels).tolist())
     allowed = set(np.asarray(allowed, dtype=np.int64).tolist())
     out = []
     for side in SIDES:
         base, levels = side_classes(classes, side)
         top = [i for i, c in enumerate(classes) if re.match(rf"(waistband|torso)_{side}", c) and i in present]
-        if base in allowed and base not in present and present & set(levels):
+        if bare and base in allowed and base not in present and present & set(levels):
             out.append(side)
         elif base in allowed and top:
             level_contact = _contact(labels, cut_graph, levels, top)
@@ -234,6 +235,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     hung = hung_from_top(labels, classes, cut_graph, allowed)
     if not hung:
         return prob, labels, []
+    touching = hung_from_top(labels, classes, cut_graph, allowed, bare=False)
     prob = np.array(prob, dtype=np.float64, copy=True)
     present = set(np.unique(labels).tolist())
     allowed_set = set(np.asarray(allowed, dtype=np.int64).tolist())
@@ -263,7 +265,9 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
         other = "back" if side == "front" else "front"
         (base, levels), (other_base, other_levels) = pieces[side], pieces[other]
         faces = on_side[side]
-        if side in hung:
+        if side in hung and side not in touching:
+            said = f"the {display_name(classes[levels[0]])} had no {display_name(classes[base])} above it"
+        elif side in hung:
             said = (
                 f"the {display_name(classes[levels[0]])} hung from the top, not from the {display_name(classes[base])}"
             )

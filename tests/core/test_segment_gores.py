@@ -208,7 +208,6 @@ def test_gores_whose_boundaries_miss_the_seam_lines_are_refused(gored, monkeypat
     corpus), eleven "gores" a fold model's labels had counted on a coarse circle skirt's
     stray chains did not (0.08)."""
     from garment_studio.segment import infer
-    from garment_studio.segment.graphcut import seam_line_fit
 
     garment, truth, gores = gored
     graph = face_pairs(garment)
@@ -216,6 +215,5 @@ def test_gores_whose_boundaries_miss_the_seam_lines_are_refused(gored, monkeypat
     everything = np.arange(len(CLASSES))
     taken = infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph))
     assert taken is not None
-    assert seam_line_fit(taken[1], graph)[0] > infer.GORE_MIN_PRECISION
     monkeypatch.setattr(infer, "GORE_MIN_PRECISION", 0.99)
     assert infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph)) is None

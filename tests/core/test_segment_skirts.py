@@ -66,6 +66,7 @@ def test_levels_hang_from_the_top_where_they_touch_it():
         (np.array([0, 1, 1]), everything),
         (hung, np.array([0, 2, 3])),
         (np.array([1, 2, 3]), everything),
+        (np.array([6, 2, 1]), everything),  # the other side's waistband is no contact
     ):
         assert hung_from_top(labels, TIER_CLASSES, _column(labels), allowed) == []
     # Levels and no base at all hang from nothing, with or without a top piece (its own

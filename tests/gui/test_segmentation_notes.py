@@ -108,7 +108,12 @@ def test_skirt_pieces_in_plain_words(tiered_tube):
     y = garment.vertices[garment.faces].mean(axis=1)[:, 1]
     off = np.where((np.asarray(garment.labels) == 1) & (y > 40) & (y < 55), classes.index("skirt_back"), labels)
     _, moved = hang_levels(tiered_tube.prob(off), off, classes, everything, garment, graph, argmax_cut)[2]
-    words = [core._plain_note(n) for n in (copied, spaced, joined, gores, gathered, moved)]
+    # A front of level 0 only and no front waistband to touch: no base for it to hang from.
+    garment, graph, labels, _ = tiered_tube("level", "tiers")
+    bare = np.where(labels == classes.index("waistband_front"), classes.index("waistband_back"), labels)
+    (baseless,) = hang_levels(tiered_tube.prob(bare), bare, classes, everything, garment, graph, argmax_cut)[2]
+    assert baseless == "the skirt front 0 had no skirt front above it: its tiers were copied from the back's"
+    words = [core._plain_note(n) for n in (copied, spaced, joined, gores, gathered, moved, baseless)]
     assert words[0].startswith(
         "The model hung the skirt front 0 from the top of the skirt instead of from the skirt front"
     )
@@ -116,6 +121,10 @@ def test_skirt_pieces_in_plain_words(tiered_tube):
     assert "they were spaced evenly up the skirt" in words[1]
     assert words[4].endswith("the tier seam was put where the gathers' wrinkles stop (check it in the 3D view).")
     assert words[5].startswith("Moved the skirt back's tier seam to where the gathers' wrinkles stop")
+    assert words[6] == (
+        "The model gave the skirt front 0 no skirt front above it to hang from: its tiers were copied from the "
+        "back's (check the tier seams in the 3D view)."
+    )
     assert words[2].startswith("Joined the skirt back 0 to the skirt back: the model found no skirt front 0")
     assert words[3].startswith("The model gave") and "the gores went to the pieces beside them" in words[3]
     # A band's half dropped to the pieces around it is not a level joined to its base.
