@@ -132,6 +132,21 @@ def hem_faces(boundary, region: np.ndarray, other: np.ndarray, height: np.ndarra
     return np.unique(edge_face[(edge_loop == loop) & region[edge_face]])
 
 
+def hem_distance(boundary, centroids, pairs, region, other=None, height=None) -> np.ndarray | None:
+    """(m,) every ``region`` face's surface distance from the region's hem
+    (:func:`hem_faces`, with ``other`` and ``height`` as there), inf off the region and
+    where the hem does not reach; None where the region has no hem."""
+    from garment_studio.segment.gores import region_distances
+
+    hem = hem_faces(boundary, region, np.zeros_like(region) if other is None else other, height)
+    if not len(hem):
+        return None
+    rows, from_hem = region_distances(centroids, region, pairs, [hem])
+    dist = np.full(len(region), np.inf)
+    dist[rows] = from_hem[0]
+    return dist
+
+
 def pairs_across(dist, centroids, region, pairs, pair_length):
     """``(inside, lo, hi, across)`` per face pair: both faces in ``region`` at a finite
     distance, their lower and higher distance from the hem, and the length the pair's
@@ -234,7 +249,6 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     """
     from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.segment.features import face_roughness, normalised_vertices
-    from garment_studio.segment.gores import region_distances
 
     if graph.pair_continuation is None:
         return None
@@ -256,12 +270,9 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     legs = {}
     for side, other in zip(SIDES, SIDES[::-1], strict=True):
         region = leg_of[side]
-        hem = hem_faces(boundary, region, leg_of[other])
-        if not len(hem):
+        dist = hem_distance(boundary, centroids, pairs, region, leg_of[other])
+        if dist is None:
             return None
-        dist = np.full(len(labels), np.inf)
-        rows, from_hem = region_distances(centroids, region, pairs, [hem])
-        dist[rows] = from_hem[0]
         # Up to the crotch: the nearest face (the hem reaches) touching the other leg.
         touch = (region[a] & leg_of[other][b]) | (region[b] & leg_of[other][a])
         near = dist[np.where(region[a[touch]], a[touch], b[touch])]

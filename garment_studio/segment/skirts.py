@@ -127,16 +127,14 @@ def _height_above_hem(vertices, faces, cut_graph, skirt) -> np.ndarray | None:
     mesh boundary loop the skirt runs along; faces it does not reach at the largest
     distance found, other faces inf), or None where the skirt has no hem.  ``vertices``
     in the garment frame, ``faces`` (m, 3)."""
-    from garment_studio.segment.bands import boundary_edges, hem_faces
-    from garment_studio.segment.gores import region_distances
+    from garment_studio.segment.bands import boundary_edges, hem_distance
 
     centroids = vertices[faces].mean(axis=1)
-    hem = hem_faces(boundary_edges(vertices, faces), skirt, np.zeros_like(skirt), height=centroids[:, 1])
-    if not len(hem):
+    up = hem_distance(boundary_edges(vertices, faces), centroids, cut_graph.pairs, skirt, height=centroids[:, 1])
+    if up is None:
         return None
-    rows, dist = region_distances(centroids, skirt, cut_graph.pairs, [hem])
-    up = np.full(len(skirt), np.inf)
-    up[rows] = np.where(np.isfinite(dist[0]), dist[0], np.max(dist[0][np.isfinite(dist[0])], initial=0.0))
+    unreached = skirt & ~np.isfinite(up)
+    up[unreached] = np.max(up[skirt & np.isfinite(up)], initial=0.0)
     return up
 
 

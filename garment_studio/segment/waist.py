@@ -53,9 +53,8 @@ def waist_rings(labels, classes, garment, graph):
     from scipy.spatial import cKDTree
 
     from garment_studio.mesh.topology import seam_line_edges
-    from garment_studio.segment.bands import boundary_edges, hem_faces, pairs_across, ring_seams
+    from garment_studio.segment.bands import boundary_edges, hem_distance, pairs_across, ring_seams
     from garment_studio.segment.features import normalised_vertices
-    from garment_studio.segment.gores import region_distances
 
     kinds = np.array(
         [
@@ -72,12 +71,9 @@ def waist_rings(labels, classes, garment, graph):
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
     body = kind > 0
-    hem = hem_faces(boundary_edges(V, garment.faces), body, np.zeros_like(body), height=centroids[:, 1])
-    if not len(hem):
+    dist = hem_distance(boundary_edges(V, garment.faces), centroids, graph.pairs, body, height=centroids[:, 1])
+    if dist is None:
         return None
-    rows, from_hem = region_distances(centroids, body, graph.pairs, [hem])
-    dist = np.full(len(labels), np.inf)
-    dist[rows] = from_hem[0]
     reach = dist[np.isfinite(dist)]
     rings, _ = ring_seams(dist, centroids, body, graph.pairs, graph.pair_length, on_line, float(reach.max()))
     waistband = dist[(kind == 3) & np.isfinite(dist)]
