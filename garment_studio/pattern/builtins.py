@@ -24,6 +24,7 @@ WAISTBAND = ["wb_front", "wb_back"]
 SKIRT2 = ["skirt_front", "skirt_back"]
 PANTS = ["pant_f_l", "pant_f_r", "pant_b_l", "pant_b_r"]
 PANT_CUFFS = ["pant_l_cuff_f", "pant_l_cuff_b", "pant_r_cuff_f", "pant_r_cuff_b"]
+PANT_FLARES = ["pant_l_cuff_skirt_f", "pant_l_cuff_skirt_b", "pant_r_cuff_skirt_f", "pant_r_cuff_skirt_b"]
 
 # name: (exemplar spec, garment type, panels kept, optional panels, description)
 RECIPES: dict[str, tuple[str, str, list[str] | None, list[str], str]] = {
@@ -104,8 +105,22 @@ RECIPES: dict[str, tuple[str, str, list[str] | None, list[str], str]] = {
         [],
         "trousers with waistband and flared cuffs",
     ),
+    "pants_cuffs_flares": (
+        "spec_0168",
+        "pants",
+        PANTS + PANT_CUFFS + PANT_FLARES,
+        [],
+        "trousers with waistband, cuffs and flares below them",
+    ),
     "jumpsuit": ("spec_0062", "jumpsuit", None, [], "sleeveless jumpsuit: bodice sewn to trousers"),
 }
+
+
+# name: (donor spec, its panels grafted on where it sews them, segment names matching).
+# The specifications' only trousers with cuffs and flares below them are a jumpsuit's
+# (spec_0168): its legs take spec_0159's waistband, whose trousers are cut the same
+# (the same leg edges sewn to the waist).
+GRAFTS: dict[str, tuple[str, list[str]]] = {"pants_cuffs_flares": ("spec_0159", WAISTBAND)}
 
 
 def default_specs_root() -> Path:
@@ -117,17 +132,28 @@ def default_specs_root() -> Path:
 def build_builtin(name: str, specs_root=None):
     """The built-in template ``name`` rebuilt from its exemplar specification."""
     from garment_studio.pattern.from_spec import template_from_spec
+    from garment_studio.pattern.labels import canonical_label
+    from garment_studio.pattern.template import graft
 
     spec, gtype, keep, optional, description = RECIPES[name]
     root = Path(specs_root) if specs_root is not None else default_specs_root()
-    path = root / f"{spec}_specification.json"
-    return template_from_spec(
-        path,
+    template = template_from_spec(
+        root / f"{spec}_specification.json",
         name=name,
         garment_type=gtype,
         keep=keep,
         optional=optional,
         description=f"{description} (from GarmentCode {spec})",
+    )
+    if name not in GRAFTS:
+        return template
+    donor_spec, grafted = GRAFTS[name]
+    donor = template_from_spec(root / f"{donor_spec}_specification.json", keep=list(keep) + grafted)
+    return graft(
+        template,
+        donor,
+        [canonical_label(p, warn=False) for p in grafted],
+        description=f"{description} (from GarmentCode {spec}, the {', '.join(grafted)} of {donor_spec})",
     )
 
 

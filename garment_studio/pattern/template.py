@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 FORMAT = "garment-studio-template"
@@ -418,6 +418,50 @@ def template_from_dict(data, source: str | None = None) -> Template:
         description=_opt(data, "description", where, str, "a string", ""),
         source=_opt(data, "source", where, str, "a string", None),
         path=source,
+    )
+
+
+def graft(base: Template, donor: Template, panel_ids, **changes) -> Template:
+    """``base`` with the ``donor``'s panels ``panel_ids`` sewn on as the donor sews them.
+
+    For a garment no single exemplar shows (GarmentCode's only trousers with cuffs
+    and flares below them are a jumpsuit's, with no waistband): the donor's seams
+    from a grafted panel to a base panel must land on a base segment of the same
+    name that is open, which becomes sewn; the grafted panels' own seams, darts and
+    mirror pairs come along.  ``changes`` replace fields of the result (name, ...).
+    """
+    ids = set(panel_ids)
+    if ids & set(base.panel_ids):
+        raise TemplateError(f"panels {sorted(ids & set(base.panel_ids))} are in the base template already")
+    grafted = [donor.panel(pid) for pid in panel_ids]
+    sewn: dict[str, set[str]] = {}
+    seams = list(base.seams)
+    for seam in donor.seams:
+        inside = [side[0] in ids for side in (seam.a, seam.b)]
+        if not any(inside):
+            continue
+        for side, own in zip((seam.a, seam.b), inside, strict=True):
+            if own:
+                continue
+            try:
+                seg = base.panel(side[0]).segment(side[1])
+            except KeyError as exc:
+                raise TemplateError(f"the donor's seam {seam.a} / {seam.b} has no place in the base: {exc}") from None
+            if not seg.open:
+                raise TemplateError(f"base segment {side[0]}.{side[1]} is sewn already")
+            sewn.setdefault(side[0], set()).add(side[1])
+        seams.append(seam)
+    panels = [
+        replace(p, segments=tuple(replace(s, open=False) if s.name in sewn.get(p.id, ()) else s for s in p.segments))
+        for p in base.panels
+    ]
+    return replace(
+        base,
+        panels=tuple(panels + grafted),
+        seams=tuple(seams),
+        darts=base.darts + tuple(d for d in donor.darts if d.panel in ids),
+        symmetric=base.symmetric + tuple(s for s in donor.symmetric if s.a[0] in ids and s.b[0] in ids),
+        **changes,
     )
 
 

@@ -14,6 +14,7 @@ from garment_studio.pattern.template import (
     TemplateError,
     builtin_templates,
     find_template,
+    graft,
     load_template,
     template_from_dict,
 )
@@ -202,6 +203,37 @@ def test_builtins_rebuild_from_their_exemplars():
     shipped = {t.name: t for t in builtin_templates()}
     for name in RECIPES:
         assert build_builtin(name).to_dict() == shipped[name].to_dict(), name
+
+
+def test_graft_sews_the_donors_panels_on_as_the_donor_does(demo_paths):
+    from dataclasses import replace
+
+    from garment_studio.pattern.labels import canonical_label
+
+    spec = read_spec(demo_paths["spec"])
+    torso = [p for p in spec.panel_order if "torso" in p]
+    others = [canonical_label(p) for p in spec.panel_order if p not in torso]
+    assert torso and others
+    whole = template_from_spec(spec)
+    base = template_from_spec(spec, keep=torso)
+    assert any(s.open for p in base.panels for s in p.segments if not whole.panel(p.id).segment(s.name).open)
+    grafted = graft(base, whole, others, name="grafted")
+    assert grafted.name == "grafted"
+    assert {p.id: p for p in grafted.panels} == {p.id: p for p in whole.panels}
+    assert set(grafted.seams) == set(whole.seams) and set(grafted.darts) == set(whole.darts)
+    assert set(grafted.symmetric) == set(whole.symmetric)
+    with pytest.raises(TemplateError, match="in the base template already"):
+        graft(grafted, whole, others[:1])
+    # A donor seam must land on an open segment of the same name.
+    seam = next(s for s in whole.seams if (s.a[0] in others) != (s.b[0] in others))
+    target = seam.b if seam.a[0] in others else seam.a
+    panel = base.panel(target[0])
+    sewn = replace(panel, segments=tuple(replace(s, open=s.name != target[1] and s.open) for s in panel.segments))
+    with pytest.raises(TemplateError, match="sewn already"):
+        graft(replace(base, panels=tuple(sewn if p.id == panel.id else p for p in base.panels)), whole, others)
+    renamed = replace(panel, segments=tuple(replace(s, name=s.name + "x") for s in panel.segments))
+    with pytest.raises(TemplateError, match="no place in the base"):
+        graft(replace(base, panels=tuple(renamed if p.id == panel.id else p for p in base.panels)), whole, others)
 
 
 def test_builtins_cover_every_corpus_panel():
