@@ -450,6 +450,12 @@ _NOTE_WORDS = (
         "past it: {1} % of the garment went to its side of the waistband (check the waist in the 3D view).",
     ),
     (
+        r"([0-9.]+) % of the garment lay on the wrong side of the waistband's seam, where its gathers stop",
+        "The waistband's gathers wrinkle the cloth down to its seam and the piece below hardly at all, but the "
+        "model put the seam elsewhere: {1} % of the garment went to its side of the waistband (check the waist "
+        "in the 3D view).",
+    ),
+    (
         r"the skirt (front|back) had (a godet|\d+ godets) at its hem, bounded by seam lines",
         "The seams of the mesh show {2} let into the skirt {1} at the hem, which the model did not know "
         "(check the labels there in the 3D view).",

@@ -482,7 +482,7 @@ def segment_garment(
     from garment_studio.segment.godets import find_godets
     from garment_studio.segment.halves import lone_halves, pair_halves
     from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
-    from garment_studio.segment.waist import close_waistband
+    from garment_studio.segment.waist import close_waistband, gathered_waistband
 
     if garment.n_faces == 0:
         raise SegmentationError("the garment has no faces")
@@ -603,6 +603,8 @@ def segment_garment(
         prob, labels, family_notes = families(prob, labels)
         prob, labels, waist_notes = close_waistband(prob, labels, classes, allowed, geometry, cut_graph, cut)
         notes += family_notes + waist_notes
+        prob, labels, waist_notes = gathered_waistband(prob, labels, classes, allowed, geometry, cut_graph, cut)
+        notes += waist_notes
         prob, labels, godet_notes = find_godets(
             prob, labels, classes, allowed, geometry, cut_graph, cut, extend=template is None
         )

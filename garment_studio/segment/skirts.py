@@ -156,40 +156,62 @@ def _tiers_across(labels, centroids, up, faces, others) -> np.ndarray:
     return labels[rows[cKDTree(key[rows]).query(key[faces])[1]]]
 
 
+def roughness_step(profile: np.ndarray, window: int = GATHER_WINDOW) -> tuple[float, float] | None:
+    """``(contrast, position)`` of the strongest step down of a roughness ``profile``
+    (per bin, rough bins first): the roughest of the ``window`` bins before a bin
+    boundary over the median of the 2 ``window`` after it (the cloth away from the
+    seam may wrinkle as much as the gathers, and the far end may lie flat: no median
+    over the rest), and where the profile falls GATHER_FALL of the way from that peak
+    to that median (in bins, fractional); None where the profile is too short or it
+    does not fall below that level before its end."""
+    w = window
+    if len(profile) < 3 * w or not profile.max() > 0:
+        return None
+    contrast, s = max(
+        (profile[s - w : s].max() / max(float(np.median(profile[s : s + 2 * w])), 1e-18), s)
+        for s in range(w, len(profile) - 2 * w + 1)
+    )
+    peak, after = s - w + int(np.argmax(profile[s - w : s])), float(np.median(profile[s : s + 2 * w]))
+    level = after + GATHER_FALL * (profile[peak] - after)
+    j = peak
+    while j + 1 < len(profile) and profile[j + 1] > level:
+        j += 1
+    if j + 1 == len(profile):
+        return None
+    between = (profile[j] - level) / max(profile[j] - profile[j + 1], 1e-18)  # bin centres j and j + 1
+    return float(contrast), j + 0.5 + between
+
+
+def roughness_profile(bins: np.ndarray, n_bins: int, roughness, area) -> np.ndarray | None:
+    """The area-weighted mean ``roughness`` of the faces in each of ``n_bins`` bins
+    (``bins`` per face, -1 outside), smoothed over three bins; None where a bin holds
+    no face (a mesh too coarse for the bins: no profile to read)."""
+    inside = (bins >= 0) & (bins < n_bins)
+    weight = np.bincount(bins[inside], area[inside], n_bins)
+    if n_bins == 0 or not np.all(weight > 0):
+        return None
+    profile = np.bincount(bins[inside], area[inside] * roughness[inside], n_bins) / weight
+    return np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
+
+
 def gathered_seam_height(up, roughness, area, region) -> float | None:
     """The height above the hem ``up`` of a gathered tier seam round the ``region``
     faces (bool), where the gathers' wrinkles stop (see GATHER_CONTRAST), or None where
     no such step shows.  ``roughness`` per face (segment.features.face_roughness), ``area``
     per face."""
-    rows = np.flatnonzero(region & np.isfinite(up))
-    height = float(up[rows].max(initial=0.0)) if len(rows) else 0.0
+    rows = region & np.isfinite(up)
+    height = float(up[rows].max(initial=0.0)) if rows.any() else 0.0
     if height <= 0.0:
         return None
-    k = np.minimum((up[rows] / height * GATHER_BINS).astype(np.int64), GATHER_BINS - 1)
-    weight = np.bincount(k, area[rows], GATHER_BINS)
-    if not np.all(weight > 0):
-        return None  # a mesh too coarse for the bins: no profile to read
-    profile = np.bincount(k, area[rows] * roughness[rows], GATHER_BINS) / weight
-    profile = np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
-    w = GATHER_WINDOW
-    # A step: the roughest of the w bins below against the median of the 2w above (the
-    # base away from the seam may wrinkle as much as the gathers, and the cloth at the
-    # waist lies flat: no median over the rest of the skirt).
-    contrast, s = max(
-        (profile[s - w : s].max() / max(float(np.median(profile[s : s + 2 * w])), 1e-18), s)
-        for s in range(w, GATHER_BINS - 2 * w + 1)
-    )
-    if contrast < GATHER_CONTRAST or not profile.max() > 0:
+    bins = np.full(len(up), -1, dtype=np.int64)
+    bins[rows] = np.minimum((up[rows] / height * GATHER_BINS).astype(np.int64), GATHER_BINS - 1)
+    profile = roughness_profile(bins, GATHER_BINS, roughness, area)
+    if profile is None:
         return None
-    peak, above = s - w + int(np.argmax(profile[s - w : s])), float(np.median(profile[s : s + 2 * w]))
-    level = above + GATHER_FALL * (profile[peak] - above)
-    j = peak
-    while j + 1 < GATHER_BINS and profile[j + 1] > level:
-        j += 1
-    if j + 1 == GATHER_BINS:
+    step = roughness_step(profile)
+    if step is None or step[0] < GATHER_CONTRAST:
         return None
-    between = (profile[j] - level) / max(profile[j] - profile[j + 1], 1e-18)  # bin centres j and j + 1
-    return (j + 0.5 + between) / GATHER_BINS * height
+    return step[1] / GATHER_BINS * height
 
 
 def _tiers_evenly(up, faces, tiers) -> np.ndarray:

@@ -20,6 +20,14 @@ seam keep their labels for the cut to settle on the seam.  Three other corpus
 dresses have a waistband: dress_2001_003 and dress_2002_004, whose skirts are
 gathered onto it (their waistband's top ring shows, the seam under the gathers
 does not: the skirt wrinkles instead), and rand1_002, whose waist shows no ring.
+
+A skirt's or trousers' waistband at the garment's opening is found another way
+(:func:`gathered_waistband`): where the waistband is gathered onto the body (an
+elastic waist, a paper-bag waist) its cloth wrinkles and the piece below it hardly
+at all, so the faces' roughness (segment.features.face_roughness) over the surface
+distance from the waist opening falls steeply at its seam, also where the mesh shows
+no seam line (a scan, a remeshed export), and the network, which sees no seam
+there, puts the seam too low or too high.
 """
 
 from __future__ import annotations
@@ -42,6 +50,24 @@ RING_REACH = 0.03
 MARGIN = 0.025
 # A relabelled face gets this probability for its new class.
 WAIST_CONFIDENCE = 0.9
+# A gathered waistband's seam: over the surface distance from the waist opening (bins
+# of STEP_BIN of the garment's scale, out to STEP_LIMIT), the roughness falls at least
+# GATHERED_WAISTBAND times (see segment.skirts.roughness_step).  Corpus skirts and
+# trousers with a waistband, true labels, as simulated and remeshed: the four whose
+# waistbands wrinkle, 2.35-13.92, the step within 0.006 of the true seam
+# (pants_2003_001 3.75-4.61, pants_2004_001, pants_4001_001 11-14, skirt_1004_001
+# 2.35-2.48); the others at most 1.40 but for pants_2002_001, whose top edge wrinkles
+# 0.024 below the opening (2.23-2.24), inside a waistband 0.29-0.30 deep (the corpus's
+# shallowest 0.025).  Faces within STEP_MARGIN of the step keep their labels for the
+# cut to settle on the seam.
+GATHERED_WAISTBAND = 3.0
+# ... and the labels change only where that moves at least this share of the garment's
+# area: the cut run again also moves other boundaries a little (a fold model's
+# pants_4001_001, whose waistband the labels had right, 0.1 % moved: 85.98 -> 85.09 %).
+STEP_MIN_MOVED = 0.005
+STEP_BIN = 0.005
+STEP_LIMIT = 0.25
+STEP_MARGIN = 0.005
 
 
 def waist_rings(labels, classes, garment, graph):
@@ -150,4 +176,82 @@ def close_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
         return prob, labels, []
     share = 100 * moved / float(cut_graph.area.sum())
     note = f"{share:.1f} % of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
+    return prob, cut(prob, allowed), [note]
+
+
+def waistband_step(labels, classes, garment, graph):
+    """``(seam, dist)``: the distance from the waist opening of a gathered waistband's
+    seam (see GATHERED_WAISTBAND) and every face's (inf where the opening does not
+    reach), or None where the labels' waistband runs along no opening of the mesh (a
+    dress's) or no such step shows."""
+    from garment_studio.segment.bands import boundary_edges, hem_faces
+    from garment_studio.segment.features import face_roughness, normalised_vertices
+    from garment_studio.segment.gores import region_distances
+    from garment_studio.segment.skirts import GATHER_WINDOW, roughness_profile, roughness_step
+
+    waistband = np.isin(labels, [i for i, c in enumerate(classes) if WAISTBAND_CLASS.match(c)])
+    if not waistband.any() or waistband.all():
+        return None
+    V = normalised_vertices(garment)[0]
+    centroids = V[garment.faces].mean(axis=1)
+    top = hem_faces(boundary_edges(V, garment.faces), waistband, np.zeros_like(waistband))
+    if not len(top):
+        return None
+    dist = region_distances(centroids, np.ones(len(labels), dtype=bool), graph.pairs, [top])[1][0]
+    n_bins = int(STEP_LIMIT / STEP_BIN) + 2 * GATHER_WINDOW
+    within = np.isfinite(dist) & (dist < n_bins * STEP_BIN)
+    bins = np.where(within, np.where(within, dist, 0.0) / STEP_BIN, -1).astype(np.int64)
+    profile = roughness_profile(bins, n_bins, face_roughness(graph), graph.area)
+    step = None if profile is None else roughness_step(profile)
+    if step is None or step[0] < GATHERED_WAISTBAND:
+        return None
+    return step[1] * STEP_BIN, dist
+
+
+def gathered_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
+    """``(prob, labels, notes)`` with a gathered waistband's seam where its wrinkles stop
+    (:func:`waistband_step`): faces nearer the opening than the step go to the
+    nearest waistband face's half (the labels have both: the step needs the waistband
+    all round the opening), waistband faces beyond it to the nearest piece there, and
+    the graph cut ``cut(prob, allowed)`` runs again;
+    everything as it was where no step shows."""
+    from scipy.spatial import cKDTree
+
+    from garment_studio.segment.features import normalised_vertices
+
+    found = waistband_step(labels, classes, garment, cut_graph)
+    if found is None:
+        return prob, labels, []
+    seam, dist = found
+    waistband_cols = [i for i, c in enumerate(classes) if WAISTBAND_CLASS.match(c)]
+    waistband = np.isin(labels, waistband_cols)
+    centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
+    above = np.isfinite(dist) & (dist < seam - STEP_MARGIN)
+    below = np.isfinite(dist) & (dist > seam + STEP_MARGIN)
+    columns = sorted(set(np.asarray(allowed, dtype=np.int64).tolist()))
+    original, prob = prob, np.array(prob, dtype=np.float64, copy=True)
+    moved = 0.0
+    # The cut runs on the whole data term again: a face already labelled right whose
+    # data term still prefers the other side (a step before took it there) is set too.
+    prefers_waistband = np.isin(prob.argmax(axis=1), waistband_cols)
+    for side, into in ((above, True), (below, False)):
+        right = side & (waistband == into)
+        rows = np.flatnonzero(side & ~(right & (prefers_waistband == into)))
+        nearest = np.flatnonzero(right)
+        if not len(rows) or not len(nearest):
+            continue
+        target = labels[rows].copy()
+        moving = ~right[rows]
+        target[moving] = labels[nearest[cKDTree(centroids[nearest]).query(centroids[rows[moving]])[1]]]
+        mass = prob[np.ix_(rows, columns)].sum(axis=1)
+        prob[np.ix_(rows, columns)] = (1.0 - WAIST_CONFIDENCE) / len(columns) * mass[:, None]
+        prob[rows, target] += WAIST_CONFIDENCE * mass
+        moved += float(cut_graph.area[rows[moving]].sum())
+    share = 100 * moved / float(cut_graph.area.sum())
+    if share < 100 * STEP_MIN_MOVED:
+        return original, labels, []
+    note = (
+        f"{share:.1f} % of the garment lay on the wrong side of the waistband's seam, where its gathers stop: "
+        "it went to its side"
+    )
     return prob, cut(prob, allowed), [note]

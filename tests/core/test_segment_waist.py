@@ -88,3 +88,126 @@ def test_a_missing_waistband_half_comes_back_on_its_own_side(ringed_dress):
     _, labels, _ = close_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
     assert np.mean(labels[front] == INDEX["waistband_front"]) > 0.9  # 461 of 499
     assert not np.any(labels[front] == INDEX["waistband_back"])
+
+
+@pytest.fixture(scope="module")
+def gathered_trousers():
+    """The first corpus skirt or trousers whose gathered waistband's seam shows as a
+    roughness step: (garment, face pairs, truth, distance of the step)."""
+    from garment_studio.segment.waist import waistband_step
+
+    for item in iter_corpus():
+        if item.category not in ("pants", "skirt"):
+            continue
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        graph = face_pairs(garment)
+        found = waistband_step(truth, CLASSES, garment, graph)
+        if found is not None:
+            return garment, graph, truth, found
+    # Four corpus garments do (pants_2003_001, pants_2004_001, pants_4001_001, skirt_1004_001).
+    pytest.fail("no skirt or trousers in the corpus shows a gathered waistband")
+
+
+def _waistband_seam(labels, graph, dist):
+    band = np.isin(labels, [INDEX["waistband_front"], INDEX["waistband_back"]])
+    a, b = graph.pairs[:, 0], graph.pairs[:, 1]
+    meet = band[a] != band[b]
+    return float(np.median(0.5 * (dist[a[meet]] + dist[b[meet]])))
+
+
+def test_a_gathered_waistbands_step_is_its_seam(gathered_trousers):
+    from garment_studio.segment.waist import gathered_waistband
+
+    garment, graph, truth, (seam, dist) = gathered_trousers
+    assert abs(seam - _waistband_seam(truth, graph, dist)) < 0.006
+    _, labels, notes = gathered_waistband(_one_hot(truth), truth, CLASSES, EVERYTHING, garment, graph, None)
+    assert notes == [] and labels is truth
+
+
+@pytest.mark.parametrize("scale", [2.0, 0.5])
+def test_a_waistband_too_deep_or_too_shallow_goes_to_its_gathers(gathered_trousers, scale):
+    """The waistband labelled twice or half as deep as it is (the network saw no seam
+    there): the step puts it back."""
+    from garment_studio.segment.waist import gathered_waistband
+
+    garment, graph, truth, (seam, dist) = gathered_trousers
+    band = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
+    side = np.array(["_back" in CLASSES[c] for c in truth])
+    half = np.where(side, INDEX["waistband_back"], INDEX["waistband_front"])
+    if scale > 1:
+        wrong = np.where(~band & (dist < scale * seam), half, truth)
+    else:
+        from scipy.spatial import cKDTree
+
+        # The waistband's lower half labelled as the pieces below it.
+        centroids = garment.vertices[garment.faces].mean(axis=1)
+        lower = np.flatnonzero(band & (dist > scale * seam))
+        below = np.flatnonzero(~band)
+        wrong = truth.copy()
+        wrong[lower] = truth[below[cKDTree(centroids[below]).query(centroids[lower])[1]]]
+    assert np.mean(wrong != truth) > 0.01
+
+    def cut(prob, allowed):
+        return network_cut(prob, graph, allowed)
+
+    _, labels, notes = gathered_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
+    assert len(notes) == 1 and "where its gathers stop" in notes[0]
+    moved = wrong != truth
+    # pants_2003_001: 86.3 -> 99.9 % (twice as deep), 93.4 -> 99.98 % (half as deep).
+    assert np.mean(labels == truth) > 0.995
+    assert np.mean(labels[moved] == truth[moved]) > 0.98
+
+
+def test_a_smooth_waistband_shows_no_step():
+    from garment_studio.segment.waist import waistband_step
+
+    for item in iter_corpus(category="pants"):
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        graph = face_pairs(garment)
+        if waistband_step(truth, CLASSES, garment, graph) is None:
+            break
+    else:
+        pytest.skip("every corpus trousers' waistband is gathered")
+    from garment_studio.segment.bands import boundary_edges, hem_faces
+    from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.gores import region_distances
+
+    band = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
+    V = normalised_vertices(garment)[0]
+    top = hem_faces(boundary_edges(V, garment.faces), band, np.zeros_like(band))
+    _, dist = region_distances(V[garment.faces].mean(axis=1), np.ones(len(band), bool), graph.pairs, [top])
+    seam = _waistband_seam(truth, graph, dist[0])
+    # Labelled twice as deep, it still shows none: nothing to move.
+    deep = np.where(~band & (dist[0] < 2 * seam), INDEX["waistband_front"], truth)
+    assert waistband_step(deep, CLASSES, garment, graph) is None
+
+
+def _deep(truth, dist, seam, where):
+    """``truth`` with the ``where`` faces less than twice the waistband's depth from the
+    opening labelled as the waistband's half on their side."""
+    band = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
+    half = np.where([("_back" in CLASSES[c]) for c in truth], INDEX["waistband_back"], INDEX["waistband_front"])
+    return np.where(where & ~band & (dist < 2 * seam), half, truth)
+
+
+def test_a_data_term_still_past_the_step_is_set_too(gathered_trousers):
+    """The back's labels right (a step before put them there) but its data term still
+    calling the pants below the seam waistband, the front's labels too deep: the cut runs
+    on the whole data term again, so the back's is set as well as the front's."""
+    from garment_studio.segment.waist import gathered_waistband
+
+    garment, graph, truth, (seam, dist) = gathered_trousers
+    front = np.array([("_front" in CLASSES[c]) for c in truth])
+    data = _deep(truth, dist, seam, np.ones(len(truth), dtype=bool))
+    labels_in = _deep(truth, dist, seam, front)
+    back_wrong = (data != truth) & ~front
+    assert back_wrong.mean() > 0.01
+
+    def cut(prob, allowed):
+        return network_cut(prob, graph, allowed)
+
+    _, labels, notes = gathered_waistband(_one_hot(data), labels_in, CLASSES, EVERYTHING, garment, graph, cut)
+    assert len(notes) == 1
+    assert np.mean(labels[back_wrong] == truth[back_wrong]) > 0.98

@@ -22,6 +22,9 @@ GODETS = (
     "(check them in the 3D view)"
 )
 WAIST = "4.2 % of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
+GATHERED_WAIST = (
+    "15.6 % of the garment lay on the wrong side of the waistband's seam, where its gathers stop: it went to its side"
+)
 GODET = (
     "the skirt front had a godet at its hem, bounded by seam lines, which the network did not label "
     "(check it in the 3D view)"
@@ -55,7 +58,18 @@ def test_model_result_notes_reach_the_app_segmentation():
 def test_notes_in_plain_words():
     words = [
         core._plain_note(n)
-        for n in (UNSURE, LOW, DECIMATE, "something else happened", OVERRULED, GORES, GODETS, GODET, WAIST)
+        for n in (
+            UNSURE,
+            LOW,
+            DECIMATE,
+            "something else happened",
+            OVERRULED,
+            GORES,
+            GODETS,
+            GODET,
+            WAIST,
+            GATHERED_WAIST,
+        )
     ]
     assert words[0].startswith("The model is unsure what kind of garment this is (tshirt 55 %, dress 40 %)")
     assert "choose the garment type and segment again" in words[0]
@@ -71,6 +85,8 @@ def test_notes_in_plain_words():
     assert words[6].startswith("The seams of the mesh show 2 godets let into the skirt back at the hem")
     assert words[7].startswith("The seams of the mesh show a godet let into the skirt front at the hem")
     assert words[8].endswith("4.2 % of the garment went to its side of the waistband (check the waist in the 3D view).")
+    assert words[9].startswith("The waistband's gathers wrinkle the cloth down to its seam")
+    assert "15.6 % of the garment went to its side of the waistband" in words[9]
 
 
 def test_lone_band_halves_in_plain_words():
