@@ -9,13 +9,17 @@ cuffs and most of its flares (50 % of the faces right).  A simulated garment is
 meshed panel by panel, so a seam around a leg shows as a seam line
 (mesh.topology.seam_line_edges) running all the way round at one surface distance
 from the hem, unless it is gathered (about half of the corpus's ring seams are).
-This module finds those rings on each leg and hands the graph cut a data term in
-which the faces between the hem and the first ring are the lowest band, those up to
-the second ring the cuff above it, and the rest the leg; front and back stay the
-network's (the graph cut moves that boundary onto the side seams).  segment.infer
-takes it where the labels already have exactly those bands, or where the recount's
-boundaries follow the seam lines clearly better: a band the labels have beyond the
-rings found may sit on a gathered seam (pants_2001_001's cuffs above its flares).
+A gathered ring shows another way, also on a mesh with no seam lines (a scan, a
+remeshed export): the gathered side's cloth wrinkles up to it and the other side's
+hardly at all, a step in the faces' roughness over the distance from the hem
+(:func:`gathered_rings`).  This module finds those rings on each leg and hands the
+graph cut a data term in which the faces between the hem and the first ring are the
+lowest band, those up to the second ring the cuff above it, and the rest the leg;
+front and back stay the network's (the graph cut moves that boundary onto the side seams).  segment.infer
+takes it where the labels already have exactly those bands, where a gathered ring
+runs through one of the labels' pieces, or where the recount's boundaries follow the
+seam lines clearly better: a band the labels have beyond the rings found may sit on
+a seam that shows neither way.
 """
 
 from __future__ import annotations
@@ -60,6 +64,17 @@ CROSSED_SHARE = 0.5
 # pants_2001_001) 1.02-1.54.
 GATHER_REACH = 0.05
 GATHERED_STEP = 1.7
+# A ring seam gathered on one side shows as a roughness step over the distance from
+# the hem (segment.skirts.roughness_step, in bins of BIN up to the crotch), also where
+# the mesh shows no seam line: the strongest step with the rough side below and the
+# strongest with it above, where at least GATHERED_RING.  Corpus trousers, true
+# labels, left leg, as simulated / remeshed: the cuffs' and flares' seams of
+# pants_1005_001 4.06 / 3.43 and 3.56 / 2.53, pants_2001_001 2.51 / 2.41 and 9.69 /
+# 7.12, pants_4001_001 3.25 / 2.58 and 2.42 / 2.02, each within 0.008 of the true seam;
+# pants_2004_001's cuff 2.11 / 1.70 and pants_1002_001's flare 1.84 / 1.72 (rings of
+# seam lines on the simulated meshes); legs without bands at most 2.15
+# (pants_2002_001, 1.55 remeshed).
+GATHERED_RING = 2.3
 # A leg's hem: a boundary loop holding at least MINOR_LOOP of the mesh's boundary
 # length (no small hole), that the leg runs along HEM_SHARE of and the other leg not at all.
 MINOR_LOOP = 0.02
@@ -86,6 +101,10 @@ class BandRecount:
     crossed: bool  # whether on every leg a ring found runs through a labelled piece (CROSSED_SHARE)
     fewer: bool  # whether every leg's labels have these bands and more
     gathered: bool  # whether on some leg the labels' parts meet off the rings where the cloth shows gathers
+    # whether on every leg a gathered ring (gathered_rings) lies more than GATHER_REACH
+    # from every seam between the labels' parts: a piece runs across a seam the cloth shows
+    missed_gathers: bool
+    lined: bool  # whether every leg shows a ring of seam lines (not only gathers)
     region: np.ndarray  # (m,) bool, the legs recounted
 
 
@@ -162,10 +181,12 @@ def pairs_across(dist, centroids, region, pairs, pair_length):
     return inside, lo, hi, pair_length * np.clip(climb, 0.0, 1.0)
 
 
-def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
+def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit, gathered=()):
     """Distances from the hem (sorted) of the ring seams below ``limit``, and the flare:
     the girth just above the hem over the girth at the lowest ring (nan without one).
-    Face pairs count across the leg as :func:`pairs_across` says.
+    Face pairs count across the leg as :func:`pairs_across` says; ``gathered``: rings
+    found otherwise (:func:`gathered_rings`), the same ring as a seam line's within
+    2 WINDOW bins.
     """
     from scipy.ndimage import gaussian_filter1d
 
@@ -194,10 +215,34 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit):
     for k in np.argsort(-share):
         if usable[k] and share[k] >= RING_SHARE and all(abs(peaks[k] - peaks[j]) > 2 * WINDOW for j in kept):
             kept.append(int(k))
-    kept.sort(key=lambda k: peaks[k])
-    rings = np.array([(peaks[k] + 0.5) * BIN for k in kept])
-    flare = float(girth[min(WINDOW, n_bins - 1)] / girth[peaks[kept[0]]]) if kept else float("nan")
-    return rings, flare
+    found = [(peaks[k] + 0.5) * BIN for k in kept]
+    found += [r for r in gathered if r < limit and all(abs(r - f) > 2 * WINDOW * BIN for f in found)]
+    rings = np.sort(np.array(found))
+    if not len(rings):
+        return rings, float("nan")
+    lowest = min(int(rings[0] / BIN), n_bins - 1)
+    return rings, float(girth[min(WINDOW, n_bins - 1)] / max(girth[lowest], 1e-300))
+
+
+def gathered_rings(dist, region, roughness, area, limit) -> list[float]:
+    """Distances from the hem of the ``region`` (a leg) where its roughness steps at
+    least GATHERED_RING times up the leg, the rough side below and above (see
+    GATHERED_RING), below ``limit``."""
+    from garment_studio.segment.skirts import roughness_profile, roughness_step
+
+    n_bins = int(limit / BIN)
+    within = region & np.isfinite(dist) & (dist < n_bins * BIN)
+    profile = roughness_profile(
+        np.where(within, np.where(within, dist, 0.0) / BIN, -1).astype(np.int64), n_bins, roughness, area
+    )
+    if profile is None:
+        return []
+    rings = []
+    for flipped in (False, True):
+        step = roughness_step(profile[::-1] if flipped else profile)
+        if step is not None and step[0] >= GATHERED_RING:
+            rings.append((n_bins - step[1] if flipped else step[1]) * BIN)
+    return rings
 
 
 def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_line) -> float:
@@ -210,19 +255,30 @@ def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_
     return float(across[near][same].sum() / max(across[near].sum(), 1e-300))
 
 
-def labelled_gathers(labels, parts, region, dist, rings, roughness, graph) -> bool:
-    """Whether the labels' ``parts`` of a leg (class index lists: its leg, cuff, flare)
-    meet on the ``region`` faces more than GATHER_REACH from every ring (distances from
-    the hem, as ``dist`` per face) where the cloth shows gathers (GATHERED_STEP):
-    ``roughness`` per face, ``graph`` the face pairs."""
+def part_seams(labels, parts, region, dist, graph) -> list[float]:
+    """The median distance from the hem (``dist`` per face) where each two of the
+    labels' ``parts`` of a leg (class index lists: its leg, cuff, flare) meet on the
+    ``region`` faces (``graph`` the face pairs); front and back do not count."""
     part = np.full(len(labels), -1)
     for k, classes in enumerate(parts):
         part[region & np.isin(labels, classes)] = k
     a, b = graph.pairs[:, 0], graph.pairs[:, 1]
+    seams = []
     for p, q in itertools.combinations(range(len(parts)), 2):
         meet = ((part[a] == p) & (part[b] == q)) | ((part[a] == q) & (part[b] == p))
         at = float(np.median(0.5 * (dist[a[meet]] + dist[b[meet]]))) if meet.any() else np.inf
-        if not np.isfinite(at) or (len(rings) and np.min(np.abs(np.asarray(rings) - at)) <= GATHER_REACH):
+        if np.isfinite(at):
+            seams.append(at)
+    return seams
+
+
+def labelled_gathers(labels, parts, region, dist, rings, roughness, graph) -> bool:
+    """Whether the labels' ``parts`` of a leg (:func:`part_seams`) meet on the ``region``
+    faces more than GATHER_REACH from every ring (distances from the hem, as ``dist``
+    per face) where the cloth shows gathers (GATHERED_STEP): ``roughness`` per face,
+    ``graph`` the face pairs."""
+    for at in part_seams(labels, parts, region, dist, graph):
+        if len(rings) and np.min(np.abs(np.asarray(rings) - at)) <= GATHER_REACH:
             continue
         below = region & (dist > at - GATHER_REACH) & (dist < at)
         above = region & (dist > at) & (dist < at + GATHER_REACH)
@@ -241,8 +297,9 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     ``prob`` (m, C) face probabilities, ``labels`` (m,) the cut's labels (class
     indices into ``classes``), ``garment`` the mesh they label, ``graph`` the cut's
     face pairs (with ``pair_continuation``), ``allowed`` the classes the labels may
-    use (a template's).  None unless the labels have both trouser legs, the mesh
-    shows seam lines, both legs show one ring seam below the crotch or both two, and
+    use (a template's).  None unless the labels have both trouser legs, both legs
+    show one ring seam below the crotch (of seam lines, or gathered: see
+    :func:`gathered_rings`) or both two, and
     ``classes`` and ``allowed`` hold their bands.  With one ring the band below it
     is a flare or a cuff by the legs' mean flare (FLARE_RATIO); with two, a flare
     below a cuff.  Above the top ring the leg's faces are the leg's.
@@ -260,14 +317,13 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     if not all(region.any() for region in leg_of.values()):
         return None
     on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
-    if not on_line.any():
-        return None
+    roughness = face_roughness(graph)
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
     boundary = boundary_edges(V, garment.faces)
     pairs = graph.pairs
     a, b = pairs[:, 0], pairs[:, 1]
-    legs = {}
+    legs, gathered_of = {}, {}
     for side, other in zip(SIDES, SIDES[::-1], strict=True):
         region = leg_of[side]
         dist = hem_distance(boundary, centroids, pairs, region, leg_of[other])
@@ -278,7 +334,12 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         near = dist[np.where(region[a[touch]], a[touch], b[touch])]
         reach = dist[np.isfinite(dist)]
         limit = float(near[np.isfinite(near)].min()) if np.isfinite(near).any() else float(reach.max())
-        legs[side] = (region, dist, *ring_seams(dist, centroids, region, pairs, graph.pair_length, on_line, limit))
+        gathered_of[side] = gathered = gathered_rings(dist, region, roughness, graph.area, limit)
+        legs[side] = (
+            region,
+            dist,
+            *ring_seams(dist, centroids, region, pairs, graph.pair_length, on_line, limit, gathered),
+        )
     # The legs are cut alike: both must show one ring, or both two.
     counts = {len(leg[2]) for leg in legs.values()}
     if len(counts) != 1 or not 1 <= next(iter(counts)) <= 2:
@@ -296,10 +357,12 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         >= CROSSED_SHARE
         for region, dist, rings, _ in legs.values()
     )
-    roughness = face_roughness(graph)
-    gathered = any(
-        labelled_gathers(
-            labels, [[i for i in v if i >= 0] for v in sides[side].values()], *legs[side][:3], roughness, graph
+    parts = {side: [[i for i in v if i >= 0] for v in sides[side].values()] for side in SIDES}
+    gathered = any(labelled_gathers(labels, parts[side], *legs[side][:3], roughness, graph) for side in SIDES)
+    missed_gathers = all(
+        any(
+            all(abs(ring - at) > GATHER_REACH for at in part_seams(labels, parts[side], *legs[side][:2], graph))
+            for ring in gathered_of[side]
         )
         for side in SIDES
     )
@@ -329,4 +392,5 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
         called &= had == set(bands)
         fewer &= had > set(bands)
         recounted |= region
-    return BandRecount(out, bands, called, crossed, fewer, gathered, recounted)
+    lined = all(any(ring not in gathered_of[side] for ring in legs[side][2]) for side in SIDES)
+    return BandRecount(out, bands, called, crossed, fewer, gathered, missed_gathers, lined, recounted)

@@ -83,7 +83,7 @@ def test_leg_ends_are_found_on_the_ring_seams(one_band_trousers):
     assert recounted >= 2  # pants_1002_001 (flares) and pants_2004_001 (cuffs)
 
 
-def test_legs_must_agree_and_the_mesh_must_show_seam_lines(one_band_trousers):
+def test_legs_must_agree_and_show_their_rings(one_band_trousers):
     # A garment whose leg ends are found, then the same with what the step needs taken away.
     for garment, truth, _ in one_band_trousers:
         graph = face_pairs(garment)
@@ -94,7 +94,8 @@ def test_legs_must_agree_and_the_mesh_must_show_seam_lines(one_band_trousers):
     else:
         pytest.fail("no leg ends found on the corpus trousers")
     assert band_data_term(prob, legs_only, CLASSES, garment, replace(graph, pair_continuation=None)) is None
-    # No seam line on the right leg: one leg shows a ring and the other none.
+    # No seam line on the right leg: one leg shows a ring and the other none (these
+    # trousers' leg seams are not gathered enough to show as roughness steps).
     right = np.isin(truth, [INDEX[c] for names in leg_classes("right").values() for c in names])
     on_right = right[graph.pairs[:, 0]] | right[graph.pairs[:, 1]]
     no_lines = replace(graph, pair_continuation=np.where(on_right, np.pi, graph.pair_continuation))
@@ -106,9 +107,12 @@ def test_legs_must_agree_and_the_mesh_must_show_seam_lines(one_band_trousers):
     assert band_data_term(prob, legs_only, CLASSES, garment, graph, np.unique(legs_only)) is None
 
 
-def test_true_labels_are_kept():
+@pytest.mark.parametrize("seam_lines", [True, False])
+def test_true_labels_are_kept(seam_lines):
     """A labelling that is right is not overruled, also where a ring seam does not show
-    (pants_2001_001's gathered cuff tops, pants_4001_001's cuff-to-flare seams)."""
+    (pants_2001_001's gathered cuff tops, pants_4001_001's cuff-to-flare seams), and on a
+    mesh without seam lines (a scan's, a remeshed export's), whose rings show only as
+    gathers: there a band no ring shows is no phantom."""
     from garment_studio.segment.infer import recount_bands
 
     def cut(prob, allowed):
@@ -119,11 +123,15 @@ def test_true_labels_are_kept():
         garment = item.load()
         truth = class_labels(garment, CLASSES)
         graph = face_pairs(garment)
+        if not seam_lines:
+            graph = replace(graph, pair_continuation=np.full(len(graph.pairs), np.pi))
         recount = recount_bands(_one_hot(truth), truth, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
         if recount is not None:
             kept += 1
             assert np.mean(recount[1] == truth) > 0.99, item.name  # 0.998-0.999
-    assert kept  # the trousers whose ring seams all show are refined, not relabelled
+    # The trousers whose ring seams all show as seam lines are refined, not relabelled;
+    # without seam lines the labels are kept as they are.
+    assert kept if seam_lines else not kept
 
 
 def _relabelled_ends(garment, truth, band, lower, upper, above=True):
@@ -215,3 +223,99 @@ def test_a_band_inside_a_band_on_no_seam_is_taken_off(one_band_trousers, monkeyp
         assert taken is not None and np.mean(taken[1] == truth) > 0.99
         checked += 1
     assert checked >= 2
+
+
+@pytest.fixture(scope="module")
+def cuffed_flares():
+    """Corpus trousers whose legs end in a flare below a cuff: (garment, face pairs, truth)."""
+    found = []
+    for item in iter_corpus(category="pants"):
+        garment = item.load()
+        truth = class_labels(garment, CLASSES)
+        if _bands_of(truth) == {"cuff", "flare"}:
+            found.append((garment, face_pairs(garment), truth))
+    if not found:
+        pytest.skip("no trousers with cuffs and flares in the corpus")
+    return found
+
+
+def test_gathered_rings_are_the_true_seams(cuffed_flares):
+    """Where the roughness steps up a leg is where the true cuff and flare seams are:
+    every ring found lies within 0.025 of one (0.001-0.021: the short flares of
+    pants_2001_001 fall early), and two
+    of the three such corpus trousers show both of each leg's seams."""
+    from garment_studio.segment.bands import boundary_edges, gathered_rings, hem_distance, part_seams
+    from garment_studio.segment.features import face_roughness, normalised_vertices
+
+    both = 0
+    for garment, graph, truth in cuffed_flares:
+        V = normalised_vertices(garment)[0]
+        centroids = V[garment.faces].mean(axis=1)
+        boundary = boundary_edges(V, garment.faces)
+        roughness = face_roughness(graph)
+        found_both = True
+        for side, other in zip(SIDES, SIDES[::-1], strict=True):
+            leg = [[INDEX[c] for c in names] for names in leg_classes(side).values()]
+            region = np.isin(truth, sum(leg, []))
+            away = np.isin(truth, [INDEX[c] for names in leg_classes(other).values() for c in names])
+            dist = hem_distance(boundary, centroids, graph.pairs, region, away)
+            seams = part_seams(truth, leg, region, dist, graph)
+            rings = gathered_rings(dist, region, roughness, graph.area, 0.9 * float(np.max(dist[region])))
+            assert all(min(abs(r - s) for s in seams) < 0.025 for r in rings), (rings, seams)
+            found_both &= len(rings) == 2
+        both += found_both
+    assert both >= min(2, len(cuffed_flares))
+
+
+def test_a_flare_run_up_over_its_cuff_is_recounted_on_the_gathers(cuffed_flares):
+    """The flares labelled up over the cuffs (a fold network's pants_2001_001 and
+    pants_1005_001), on the mesh as simulated and with its seam lines taken away: the
+    cuffs' gathered seams show where the labels have no boundary, so the legs are
+    recounted (fold networks: 80-85 -> 97-99 %)."""
+    from garment_studio.segment.infer import recount_bands
+
+    recounted = 0
+    for garment, graph, truth in cuffed_flares:
+        flares = truth.copy()
+        for side in SIDES:
+            names = leg_classes(side)
+            for k in (0, 1):
+                flares[truth == INDEX[names["cuff"][k]]] = INDEX[names["flare"][k]]
+        for lines in (graph, replace(graph, pair_continuation=np.full(len(graph.pairs), np.pi))):
+
+            def cut(prob, allowed, lines=lines):
+                return network_cut(prob, lines, allowed)
+
+            recount = recount_bands(_one_hot(flares), flares, CLASSES, garment, lines, np.arange(len(CLASSES)), cut)
+            if recount is None:
+                continue  # a cuff seam that shows neither as a seam line nor as gathers
+            recounted += 1
+            assert np.mean(recount[1] == truth) > 0.97
+    assert recounted >= 2
+
+
+def test_a_band_no_ring_shows_stays_where_no_seam_line_could_show_it(cuffed_flares, monkeypatch):
+    """On a mesh without seam lines only the gathers show rings; where they show one of
+    a leg's two seams (pants_4001_001 remeshed: its cuff top steps 2.02 times), the band
+    beyond it is no phantom, and the labels that have it are kept (taken, 86 % right)."""
+    from garment_studio.segment import bands
+    from garment_studio.segment.infer import recount_bands
+
+    found = bands.gathered_rings
+    monkeypatch.setattr(bands, "gathered_rings", lambda *args: sorted(found(*args))[:1])
+    # ... and the other seam's gathers too weak over the labels' reach (as remeshed: 1.5).
+    monkeypatch.setattr(bands, "labelled_gathers", lambda *args: False)
+    tried = 0
+    for garment, graph, truth in cuffed_flares:
+        lines = replace(graph, pair_continuation=np.full(len(graph.pairs), np.pi))
+
+        def cut(prob, allowed, lines=lines):
+            return network_cut(prob, lines, allowed)
+
+        recount = band_data_term(_one_hot(truth), truth, CLASSES, garment, lines)
+        if recount is None:
+            continue
+        tried += 1
+        assert recount.fewer and not recount.lined
+        assert recount_bands(_one_hot(truth), truth, CLASSES, garment, lines, np.arange(len(CLASSES)), cut) is None
+    assert tried
