@@ -456,6 +456,11 @@ _NOTE_WORDS = (
         "in the 3D view).",
     ),
     (
+        r"panels that no template sews together meet: (.+)",
+        "Some pieces meet that no garment template sews together ({1}): a seam is probably misplaced there "
+        "(check it in the 3D view).",
+    ),
+    (
         r"the skirt (front|back) had (a godet|\d+ godets) at its hem, bounded by seam lines",
         "The seams of the mesh show {2} let into the skirt {1} at the hem, which the model did not know "
         "(check the labels there in the 3D view).",

@@ -102,13 +102,15 @@ def faces_near(seed_pairs: np.ndarray, pairs: np.ndarray, m: int, rings: int) ->
     return zone
 
 
-def energy(labels, cost, pairs, weights, lam):
+def energy(labels, cost, pairs, weights, lam, label_cost=None):
     """Total energy of a labelling (for tests and for accepting moves)."""
     data = cost[np.arange(len(labels)), labels].sum()
-    return float(data + lam * weights[labels[pairs[:, 0]] != labels[pairs[:, 1]]].sum())
+    la, lb = labels[pairs[:, 0]], labels[pairs[:, 1]]
+    apart = (la != lb) if label_cost is None else label_cost[la, lb]
+    return float(data + lam * (weights * apart).sum())
 
 
-def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, candidates=None):
+def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, candidates=None, label_cost=None):
     """Minimise the Potts energy by alpha-expansion moves over the ``free`` faces.
 
     Parameters
@@ -125,6 +127,10 @@ def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, ca
         Faces allowed to change.
     candidates : iterable of int, optional
         Labels to expand (default: those present in and around the free faces).
+    label_cost : (C, C) float64, optional
+        What a boundary between two labels costs per unit of pair weight: a metric
+        (zero on the diagonal, symmetric, the triangle inequality), so every move is
+        an exact cut; default 1 between any two labels (Potts).
 
     Returns
     -------
@@ -150,7 +156,8 @@ def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, ca
     fixed_end = np.where(fa[one], pf[:, 1], pf[:, 0])
     if candidates is None:
         candidates = np.unique(np.concatenate([labels[idx], labels[fixed_end]]))
-    best = energy(labels, cost, pairs, weights, lam)
+    D = (1.0 - np.eye(cost.shape[1])) if label_cost is None else np.asarray(label_cost, dtype=np.float64)
+    best = energy(labels, cost, pairs, weights, lam, D)
     for _ in range(sweeps):
         changed = False
         for alpha in candidates:
@@ -159,12 +166,12 @@ def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, ca
             c1 = cost[idx, alpha].copy()
             c0 = cost[idx, cur].copy()
             fixed_lab = labels[fixed_end]
-            np.add.at(c1, local[free_end], wf * (fixed_lab != alpha))
-            np.add.at(c0, local[free_end], wf * (fixed_lab != labels[free_end]))
+            np.add.at(c1, local[free_end], wf * D[fixed_lab, alpha])
+            np.add.at(c0, local[free_end], wf * D[fixed_lab, labels[free_end]])
             li, lj = labels[pz[:, 0]], labels[pz[:, 1]]
-            A = wz * (li != lj)
-            B = wz * (li != alpha)
-            C = wz * (lj != alpha)
+            A = wz * D[li, lj]
+            B = wz * D[li, alpha]
+            C = wz * D[alpha, lj]
             # E(xi,xj) = A + (C-A) xi + (0-C) xj + (B+C-A) (1-xi) xj
             i, j = local[pz[:, 0]], local[pz[:, 1]]
             lin_i, lin_j, quad = C - A, -C, B + C - A
@@ -183,7 +190,7 @@ def alpha_expansion(cost, pairs, weights, labels, free, lam=LAMBDA, sweeps=2, ca
                 continue
             trial = labels.copy()
             trial[idx[take]] = alpha
-            e = energy(trial, cost, pairs, weights, lam)
+            e = energy(trial, cost, pairs, weights, lam, D)
             if e < best - 1e-12:
                 labels, best, changed = trial, e, True
         if not changed:
@@ -243,7 +250,18 @@ def one_piece_per_label(labels, prob, pairs, max_rounds: int = 50, area=None, mi
     return labels
 
 
-def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_weight: float = 1.0, firm=None):
+def refine(
+    prob,
+    graph,
+    rings: int = 3,
+    lam: float = LAMBDA,
+    allowed=None,
+    zone_weight: float = 1.0,
+    firm=None,
+    label_cost=None,
+    within=None,
+    start=None,
+):
     """Refined labels from network probabilities.
 
     Parameters
@@ -265,6 +283,12 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     firm : (m,) bool, optional
         Faces whose data term keeps its weight near seam lines too: placed on other
         evidence than the seam lines (a tier seam where gathers stop).
+    label_cost : (C, C) float, optional
+        A boundary's cost between every two classes (see :func:`alpha_expansion`).
+    within : (m,) bool, optional
+        Only these faces may change (the zone is cut down to them).
+    start : (m,) int, optional
+        The labels to start from (default: the most probable class of every face).
 
     Returns
     -------
@@ -272,7 +296,7 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     """
     prob = np.asarray(prob, dtype=np.float64)
     m = len(prob)
-    start = prob.argmax(axis=1)
+    start = prob.argmax(axis=1) if start is None else np.asarray(start, dtype=np.int64)
     if allowed is None:
         allowed = np.flatnonzero(prob.max(axis=0) > 0)
     allowed = np.asarray(allowed, dtype=np.int64).reshape(-1)
@@ -289,6 +313,8 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
     cost = -np.log(np.clip(prob, 1e-6, 1.0)) * (graph.area[:, None] * m)
     scale = ring_scale(graph.area)
     zone = transition_zone(labels, pairs, round(rings * scale))
+    if within is not None:
+        zone &= np.asarray(within, dtype=bool)
     line_rings = round(SEAM_LINE_RINGS * scale)
     if zone_weight != 1.0 and graph.pair_continuation is not None and len(pairs):
         # Near the mesh's own seam lines the network's confidence gives way to the cut
@@ -306,7 +332,9 @@ def refine(prob, graph, rings: int = 3, lam: float = LAMBDA, allowed=None, zone_
         cost[zone & ~kept & faces_near(pairs[on_line], pairs, m, line_rings)] *= zone_weight
     present = np.unique(labels[zone]) if zone.any() else np.zeros(0, dtype=np.int64)
     cands = np.intersect1d(present, allowed)
-    labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands)
+    if label_cost is not None:
+        label_cost = np.asarray(label_cost, dtype=np.float64)[np.ix_(cols, cols)]
+    labels = alpha_expansion(cost, pairs, weights, labels, zone, lam=lam * m, candidates=cands, label_cost=label_cost)
     return cols[one_piece_per_label(labels, prob, pairs, area=graph.area, min_area=MIN_PANEL_AREA)]
 
 

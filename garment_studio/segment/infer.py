@@ -81,13 +81,24 @@ NETWORK_ZONE_RINGS = 16
 NETWORK_ZONE_WEIGHT = 0.03
 
 
-def network_cut(prob, graph, allowed=None, firm=None) -> np.ndarray:
+def network_cut(prob, graph, allowed=None, firm=None, label_cost=None, within=None, start=None) -> np.ndarray:
     """The graph cut every step of :func:`segment_garment` runs on a data term: the
     refinement (segment.graphcut.refine) with the network's zone and weight above
-    (``firm`` faces keep their data term's weight)."""
+    (``firm`` faces keep their data term's weight; ``label_cost``, ``within`` and
+    ``start`` as refine has them)."""
     from garment_studio.segment.graphcut import refine
 
-    return refine(prob, graph, allowed=allowed, rings=NETWORK_ZONE_RINGS, zone_weight=NETWORK_ZONE_WEIGHT, firm=firm)
+    return refine(
+        prob,
+        graph,
+        allowed=allowed,
+        rings=NETWORK_ZONE_RINGS,
+        zone_weight=NETWORK_ZONE_WEIGHT,
+        firm=firm,
+        label_cost=label_cost,
+        within=within,
+        start=start,
+    )
 
 
 # Below this probability of the detected garment type, the result says so.
@@ -487,6 +498,7 @@ def segment_garment(
     from garment_studio.segment.godets import find_godets
     from garment_studio.segment.halves import lone_halves, pair_halves
     from garment_studio.segment.skirts import hang_levels, mixes_families, one_family
+    from garment_studio.segment.unsewn import settle_unsewn
     from garment_studio.segment.waist import close_waistband, gathered_waistband
 
     if garment.n_faces == 0:
@@ -613,7 +625,8 @@ def segment_garment(
         prob, labels, godet_notes = find_godets(
             prob, labels, classes, allowed, geometry, cut_graph, cut, extend=template is None
         )
-        notes += godet_notes
+        labels, unsewn_notes = settle_unsewn(prob, labels, classes, allowed, cut_graph)
+        notes += godet_notes + unsewn_notes
     timings["graphcut"] = time.perf_counter() - t
     # The confidence is the final data term's: where the gore, band, skirt, halves, waist and
     # godet steps rewrote it, their own confidence (up to 0.9 on a piece they placed), not the network's.

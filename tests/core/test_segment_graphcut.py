@@ -86,6 +86,37 @@ def test_alpha_expansion_lowers_energy_and_is_near_optimal():
     assert (out2[~free] == start[~free]).all()
 
 
+def test_a_label_cost_metric_prices_boundaries_by_the_labels_they_part():
+    """Labels 0 and 2 never sewn together (cost 2), each sewn to 1: between a face
+    wanting 0 and one wanting 2, a face slightly preferring 1 over 0 takes 1 where
+    Potts (one boundary instead of two) gives it 0."""
+    pairs = np.array([[0, 1], [1, 2]])
+    weights = np.ones(2)
+    cost = np.array([[0.0, 9.0, 9.0], [0.5, 0.4, 9.0], [9.0, 9.0, 0.0]])
+    metric = np.array([[0.0, 1.0, 2.0], [1.0, 0.0, 1.0], [2.0, 1.0, 0.0]])
+    start = np.array([0, 0, 2])
+    free = np.ones(3, dtype=bool)
+    every = [0, 1, 2]
+    assert alpha_expansion(cost, pairs, weights, start, free, lam=1.0, candidates=every).tolist() == [0, 0, 2]
+    moved = alpha_expansion(cost, pairs, weights, start, free, lam=1.0, candidates=every, label_cost=metric)
+    assert moved.tolist() == [0, 1, 2]
+    assert energy(np.array([0, 0, 2]), cost, pairs, weights, 1.0, metric) == 0.5 + 2.0
+    # Near-optimal on a random graph, as alpha-expansion is for a metric (within twice
+    # the largest over the smallest label cost).
+    rng = np.random.default_rng(2)
+    pairs = np.array([[0, 1], [1, 2], [2, 3], [3, 4], [4, 5], [5, 6], [0, 6], [1, 4]])
+    weights = rng.uniform(0.2, 1.0, len(pairs))
+    cost = rng.uniform(0, 2, (7, 3))
+    start = cost.argmax(axis=1)
+    out = alpha_expansion(cost, pairs, weights, start, np.ones(7, bool), lam=1.0, sweeps=5, label_cost=metric)
+    e_out = energy(out, cost, pairs, weights, 1.0, metric)
+    best = min(
+        energy(np.array(lab), cost, pairs, weights, 1.0, metric) for lab in itertools.product(range(3), repeat=7)
+    )
+    assert e_out <= energy(start, cost, pairs, weights, 1.0, metric)
+    assert e_out <= 4 * best + 1e-9
+
+
 def test_transition_zone_grows_by_rings():
     g = grid(10)
     graph = face_graph_features(g)

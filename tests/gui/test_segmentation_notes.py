@@ -25,6 +25,7 @@ WAIST = "4.2 % of the garment lay on the wrong side of the waistband's ring seam
 GATHERED_WAIST = (
     "15.6 % of the garment lay on the wrong side of the waistband's seam, where its gathers stop: it went to its side"
 )
+UNSEWN = "panels that no template sews together meet: the torso back right and the sleeve right front"
 GODET = (
     "the skirt front had a godet at its hem, bounded by seam lines, which the network did not label "
     "(check it in the 3D view)"
@@ -86,6 +87,8 @@ def test_notes_in_plain_words():
     assert words[7].startswith("The seams of the mesh show a godet let into the skirt front at the hem")
     assert words[8].endswith("4.2 % of the garment went to its side of the waistband (check the waist in the 3D view).")
     assert words[9].startswith("The waistband's gathers wrinkle the cloth down to its seam")
+    unsewn = core._plain_note(UNSEWN)
+    assert unsewn.startswith("Some pieces meet that no garment template sews together (the torso back right and")
     assert "15.6 % of the garment went to its side of the waistband" in words[9]
 
 
