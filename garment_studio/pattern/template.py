@@ -428,12 +428,16 @@ def graft(base: Template, donor: Template, panel_ids, **changes) -> Template:
     and flares below them are a jumpsuit's, with no waistband): the donor's seams
     from a grafted panel to a base panel must land on a base segment of the same
     name that is open, which becomes sewn; the grafted panels' own seams, darts and
-    mirror pairs come along.  ``changes`` replace fields of the result (name, ...).
+    mirror pairs among themselves come along (a mirror pair of a grafted panel and a
+    base panel does not).  ``changes`` replace fields of the result (name, ...).
     """
     ids = set(panel_ids)
     if ids & set(base.panel_ids):
         raise TemplateError(f"panels {sorted(ids & set(base.panel_ids))} are in the base template already")
-    grafted = [donor.panel(pid) for pid in panel_ids]
+    try:
+        grafted = [donor.panel(pid) for pid in panel_ids]
+    except KeyError as exc:
+        raise TemplateError(str(exc)) from None
     sewn: dict[str, set[str]] = {}
     seams = list(base.seams)
     for seam in donor.seams:
@@ -447,7 +451,7 @@ def graft(base: Template, donor: Template, panel_ids, **changes) -> Template:
                 seg = base.panel(side[0]).segment(side[1])
             except KeyError as exc:
                 raise TemplateError(f"the donor's seam {seam.a} / {seam.b} has no place in the base: {exc}") from None
-            if not seg.open:
+            if not seg.open or side[1] in sewn.get(side[0], ()):
                 raise TemplateError(f"base segment {side[0]}.{side[1]} is sewn already")
             sewn.setdefault(side[0], set()).add(side[1])
         seams.append(seam)

@@ -227,22 +227,24 @@ def ring_seams(dist, centroids, region, pairs, pair_length, on_line, limit, gath
 def gathered_rings(dist, region, roughness, area, limit) -> list[float]:
     """Distances from the hem of the ``region`` (a leg) where its roughness steps at
     least GATHERED_RING times up the leg, the rough side below and above (see
-    GATHERED_RING), below ``limit``."""
+    GATHERED_RING), below ``limit``; of two within 2 WINDOW bins, the stronger."""
     from garment_studio.segment.skirts import roughness_profile, roughness_step
 
     n_bins = int(limit / BIN)
-    within = region & np.isfinite(dist) & (dist < n_bins * BIN)
-    profile = roughness_profile(
-        np.where(within, np.where(within, dist, 0.0) / BIN, -1).astype(np.int64), n_bins, roughness, area
-    )
+    profile = roughness_profile(dist, region, BIN, n_bins, roughness, area)
     if profile is None:
         return []
-    rings = []
+    steps = []
     for flipped in (False, True):
         step = roughness_step(profile[::-1] if flipped else profile)
         if step is not None and step[0] >= GATHERED_RING:
-            rings.append((n_bins - step[1] if flipped else step[1]) * BIN)
-    return rings
+            steps.append((step[0], (n_bins - step[1] if flipped else step[1]) * BIN))
+    steps.sort(reverse=True)
+    rings: list[float] = []
+    for _, ring in steps:
+        if all(abs(ring - r) > 2 * WINDOW * BIN for r in rings):
+            rings.append(ring)
+    return sorted(rings)
 
 
 def ring_crossing(ring, dist, centroids, region, labels, pairs, pair_length, on_line) -> float:
@@ -307,8 +309,6 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     from garment_studio.mesh.topology import seam_line_edges
     from garment_studio.segment.features import face_roughness, normalised_vertices
 
-    if graph.pair_continuation is None:
-        return None
     index = {c: i for i, c in enumerate(classes)}
     sides = {s: {k: [index.get(c, -1) for c in v] for k, v in leg_classes(s).items()} for s in SIDES}
     if any(i < 0 for s in sides.values() for i in s["leg"]):
@@ -316,7 +316,11 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     leg_of = {s: np.isin(labels, [i for v in sides[s].values() for i in v if i >= 0]) for s in SIDES}
     if not all(region.any() for region in leg_of.values()):
         return None
-    on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
+    # Without the edges' continuation no seam line shows, but gathers still may.
+    if graph.pair_continuation is None:
+        on_line = np.zeros(len(graph.pairs), dtype=bool)
+    else:
+        on_line = seam_line_edges(graph.pair_continuation, graph.pair_length)
     roughness = face_roughness(graph)
     V = normalised_vertices(garment)[0]
     centroids = V[garment.faces].mean(axis=1)
@@ -359,12 +363,9 @@ def band_data_term(prob, labels, classes, garment, graph, allowed=None):
     )
     parts = {side: [[i for i in v if i >= 0] for v in sides[side].values()] for side in SIDES}
     gathered = any(labelled_gathers(labels, parts[side], *legs[side][:3], roughness, graph) for side in SIDES)
+    seams_of = {side: part_seams(labels, parts[side], *legs[side][:2], graph) for side in SIDES}
     missed_gathers = all(
-        any(
-            all(abs(ring - at) > GATHER_REACH for at in part_seams(labels, parts[side], *legs[side][:2], graph))
-            for ring in gathered_of[side]
-        )
-        for side in SIDES
+        any(all(abs(ring - at) > GATHER_REACH for at in seams_of[side]) for ring in gathered_of[side]) for side in SIDES
     )
     out = np.array(prob, dtype=np.float64, copy=True)
     called, fewer, recounted = True, True, np.zeros(len(labels), dtype=bool)

@@ -286,7 +286,8 @@ def refine(
     label_cost : (C, C) float, optional
         A boundary's cost between every two classes (see :func:`alpha_expansion`).
     within : (m,) bool, optional
-        Only these faces may change (the zone is cut down to them).
+        Only these faces may change in the cut (the zone is cut down to them; making
+        every label one piece afterwards may still move a piece cut off outside).
     start : (m,) int, optional
         The labels to start from (default: the most probable class of every face).
 

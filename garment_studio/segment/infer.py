@@ -370,14 +370,15 @@ def recount_bands(prob, labels, classes, geometry, cut_graph, allowed, cut):
     """``(prob, labels, note or None)`` with the trouser legs' cuffs and flares counted on
     the mesh's ring seams (segment.bands), or None to keep ``labels``.
 
-    Taken where the labels already have exactly the bands found (and some ring is of
-    seam lines: the rings found on gathers alone lie up to 0.02 off the seam, and the
-    labels' boundaries may be nearer); where they have more and a ring found runs
-    through one of their pieces, or none of their parts meets off the rings where the
-    cloth shows gathers (a gathered ring seam shows no seam line but wrinkles,
-    segment.bands.GATHERED_STEP; a mesh with no seam-line ring shows no other ring
-    either, so there a band none shows may be real); where a ring found on the gathers
-    lies off all their parts' seams (segment.bands.gathered_rings); otherwise only on
+    Taken where the labels already have exactly the bands found (and every leg has a
+    ring of seam lines: the rings found on gathers alone lie up to 0.02 off the seam,
+    and the labels' boundaries may be nearer); where they have more and a ring found
+    runs through one of their pieces, or none of their parts meets off the rings where
+    the cloth shows gathers (a gathered ring seam shows no seam line but wrinkles,
+    segment.bands.GATHERED_STEP) and every leg has a ring of seam lines (a mesh with
+    none shows no other ring either, so there a band none shows may be real); where on
+    every leg a ring found on the gathers lies off all their parts' seams
+    (segment.bands.gathered_rings); otherwise only on
     :func:`seam_evidence` against ``labels`` on the legs.
     ``cut(prob, allowed)`` runs the graph cut.
     """

@@ -182,15 +182,17 @@ def roughness_step(profile: np.ndarray, window: int = GATHER_WINDOW) -> tuple[fl
     return float(contrast), j + 0.5 + between
 
 
-def roughness_profile(bins: np.ndarray, n_bins: int, roughness, area) -> np.ndarray | None:
-    """The area-weighted mean ``roughness`` of the faces in each of ``n_bins`` bins
-    (``bins`` per face, -1 outside), smoothed over three bins; None where a bin holds
-    no face (a mesh too coarse for the bins: no profile to read)."""
-    inside = (bins >= 0) & (bins < n_bins)
-    weight = np.bincount(bins[inside], area[inside], n_bins)
+def roughness_profile(coordinate, region, bin_size: float, n_bins: int, roughness, area) -> np.ndarray | None:
+    """The area-weighted mean ``roughness`` of the ``region`` faces in each of ``n_bins``
+    bins of ``bin_size`` of their ``coordinate`` (per face; a face at the far end goes in
+    the last bin, one past it or at an infinite coordinate in none), smoothed over three
+    bins; None where a bin holds no face (a mesh too coarse for the bins: no profile)."""
+    inside = region & np.isfinite(coordinate) & (coordinate <= n_bins * bin_size)
+    bins = np.minimum((coordinate[inside] / bin_size).astype(np.int64), n_bins - 1)
+    weight = np.bincount(bins, area[inside], n_bins)
     if n_bins == 0 or not np.all(weight > 0):
         return None
-    profile = np.bincount(bins[inside], area[inside] * roughness[inside], n_bins) / weight
+    profile = np.bincount(bins, area[inside] * roughness[inside], n_bins) / weight
     return np.convolve(np.r_[profile[0], profile, profile[-1]], [0.25, 0.5, 0.25], "valid")
 
 
@@ -203,9 +205,7 @@ def gathered_seam_height(up, roughness, area, region) -> float | None:
     height = float(up[rows].max(initial=0.0)) if rows.any() else 0.0
     if height <= 0.0:
         return None
-    bins = np.full(len(up), -1, dtype=np.int64)
-    bins[rows] = np.minimum((up[rows] / height * GATHER_BINS).astype(np.int64), GATHER_BINS - 1)
-    profile = roughness_profile(bins, GATHER_BINS, roughness, area)
+    profile = roughness_profile(up, rows, height / GATHER_BINS, GATHER_BINS, roughness, area)
     if profile is None:
         return None
     step = roughness_step(profile)

@@ -104,10 +104,14 @@ def settle_unsewn(prob, labels, classes, allowed, graph) -> tuple[np.ndarray, li
     if not unsewn.any():
         return labels, []
     near = faces_near(graph.pairs[unsewn], graph.pairs, len(labels), round(REACH_RINGS * ring_scale(graph.area)))
+    # Classes a step added (godets, gores past the template's count) may grow too.
+    allowed = np.union1d(np.asarray(allowed, dtype=np.int64), np.unique(labels))
     settled = network_cut(prob, graph, allowed, label_cost=costs, within=near, start=labels)
     before = np.bincount(labels, graph.area, len(classes))
     after = np.bincount(settled, graph.area, len(classes))
-    if np.any(after < (1.0 - MAX_LOSS) * before):
+    # Nothing moves away from the unsewn boundaries: a piece the cut cut off elsewhere
+    # (which making every label one piece then gave away) means the cut is not taken.
+    if np.any(after < (1.0 - MAX_LOSS) * before) or np.any(settled[~near] != labels[~near]):
         settled = labels
     left = costs[settled[a], settled[b]] > 1.0
     if not left.any():

@@ -53,13 +53,14 @@ WAIST_CONFIDENCE = 0.9
 # A gathered waistband's seam: over the surface distance from the waist opening (bins
 # of STEP_BIN of the garment's scale, out to STEP_LIMIT), the roughness falls at least
 # GATHERED_WAISTBAND times (see segment.skirts.roughness_step).  Corpus skirts and
-# trousers with a waistband, true labels, as simulated and remeshed: the four whose
-# waistbands wrinkle, 2.35-13.92, the step within 0.006 of the true seam
-# (pants_2003_001 3.75-4.61, pants_2004_001, pants_4001_001 11-14, skirt_1004_001
-# 2.35-2.48); the others at most 1.40 but for pants_2002_001, whose top edge wrinkles
-# 0.024 below the opening (2.23-2.24), inside a waistband 0.29-0.30 deep (the corpus's
-# shallowest 0.025).  Faces within STEP_MARGIN of the step keep their labels for the
-# cut to settle on the seam.
+# trousers with a waistband, true labels, as simulated and remeshed: the three trousers
+# whose waistbands wrinkle 3.75-13.92, the step within 0.006 of the true seam
+# (pants_2003_001 3.75-4.61, pants_2004_001, pants_4001_001 11-14); skirt_1004_001's
+# 2.35-2.48 (at its seam too) and the others at most 1.40, but for pants_2002_001,
+# whose top edge wrinkles 0.024 below the opening (2.23-2.24), inside a waistband
+# 0.29-0.30 deep (the corpus's shallowest 0.025): no skirt of the corpus reaches the
+# bar.  Faces within STEP_MARGIN of the step keep their labels for the cut to settle
+# on the seam.
 GATHERED_WAISTBAND = 3.0
 # ... and the labels change only where that moves at least this share of the garment's
 # area: the cut run again also moves other boundaries a little (a fold model's
@@ -199,9 +200,9 @@ def waistband_step(labels, classes, garment, graph):
         return None
     dist = region_distances(centroids, np.ones(len(labels), dtype=bool), graph.pairs, [top])[1][0]
     n_bins = int(STEP_LIMIT / STEP_BIN) + 2 * GATHER_WINDOW
-    within = np.isfinite(dist) & (dist < n_bins * STEP_BIN)
-    bins = np.where(within, np.where(within, dist, 0.0) / STEP_BIN, -1).astype(np.int64)
-    profile = roughness_profile(bins, n_bins, face_roughness(graph), graph.area)
+    profile = roughness_profile(
+        dist, np.ones(len(dist), dtype=bool), STEP_BIN, n_bins, face_roughness(graph), graph.area
+    )
     step = None if profile is None else roughness_step(profile)
     if step is None or step[0] < GATHERED_WAISTBAND:
         return None
@@ -228,7 +229,7 @@ def gathered_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
     centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
     above = np.isfinite(dist) & (dist < seam - STEP_MARGIN)
     below = np.isfinite(dist) & (dist > seam + STEP_MARGIN)
-    columns = sorted(set(np.asarray(allowed, dtype=np.int64).tolist()))
+    columns = np.union1d(np.asarray(allowed, dtype=np.int64), np.unique(labels))  # and the classes a step added
     original, prob = prob, np.array(prob, dtype=np.float64, copy=True)
     moved = 0.0
     # The cut runs on the whole data term again: a face already labelled right whose

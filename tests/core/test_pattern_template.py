@@ -231,6 +231,9 @@ def test_graft_sews_the_donors_panels_on_as_the_donor_does(demo_paths):
     sewn = replace(panel, segments=tuple(replace(s, open=s.name != target[1] and s.open) for s in panel.segments))
     with pytest.raises(TemplateError, match="sewn already"):
         graft(replace(base, panels=tuple(sewn if p.id == panel.id else p for p in base.panels)), whole, others)
+    # Two donor seams on one base segment sew it twice.
+    with pytest.raises(TemplateError, match="sewn already"):
+        graft(base, replace(whole, seams=(*whole.seams, seam)), others)
     renamed = replace(panel, segments=tuple(replace(s, name=s.name + "x") for s in panel.segments))
     with pytest.raises(TemplateError, match="no place in the base"):
         graft(replace(base, panels=tuple(renamed if p.id == panel.id else p for p in base.panels)), whole, others)

@@ -225,6 +225,21 @@ def test_a_band_inside_a_band_on_no_seam_is_taken_off(one_band_trousers, monkeyp
     assert checked >= 2
 
 
+def test_a_gathered_ring_is_one_ring():
+    """A leg whose cloth wrinkles in a narrow band at 0.2 (a seam gathered on both
+    sides): its two edges are steps both ways, but one ring (2 WINDOW bins apart at
+    most); a gathered flare below 0.1 is a ring of its own."""
+    from garment_studio.segment.bands import gathered_rings
+
+    dist = np.linspace(0.0, 0.5, 5001)
+    every, area = np.ones(len(dist), dtype=bool), np.ones(len(dist))
+    band = (dist > 0.2) & (dist < 0.215)
+    rings = gathered_rings(dist, every, np.where(band, 5.0, 1.0), area, 0.45)
+    assert len(rings) == 1 and 0.195 < rings[0] < 0.22
+    rings = gathered_rings(dist, every, np.where(band | (dist < 0.1), 5.0, 1.0), area, 0.45)
+    assert len(rings) == 2 and abs(rings[0] - 0.1) < 0.005
+
+
 @pytest.fixture(scope="module")
 def cuffed_flares():
     """Corpus trousers whose legs end in a flare below a cuff: (garment, face pairs, truth)."""

@@ -114,7 +114,7 @@ def test_a_label_cost_metric_prices_boundaries_by_the_labels_they_part():
         energy(np.array(lab), cost, pairs, weights, 1.0, metric) for lab in itertools.product(range(3), repeat=7)
     )
     assert e_out <= energy(start, cost, pairs, weights, 1.0, metric)
-    assert e_out <= 4 * best + 1e-9
+    assert e_out <= best + 1e-9  # here the optimum (the guarantee: within 4x)
 
 
 def test_transition_zone_grows_by_rings():

@@ -25,8 +25,8 @@ def test_boundary_costs_are_a_metric_from_the_templates_seams():
     costs = boundary_costs(tuple(CLASSES))
     assert np.all(np.diag(costs) == 0) and np.array_equal(costs, costs.T)
     assert set(np.unique(costs[~np.eye(len(CLASSES), dtype=bool)])) == {1.0, UNSEWN_COST}
-    # Any off-diagonal cost is 1 or UNSEWN_COST <= 2: the triangle inequality holds.
-    assert UNSEWN_COST <= 2.0
+    # The triangle inequality, which alpha-expansion's moves need: d(a, c) <= d(a, b) + d(b, c).
+    assert np.all(costs[:, None, :] <= costs[:, :, None] + costs[None, :, :] + 1e-12)
     # Sewn in a template: a sleeve's front to the bodice's front, the side seams.
     assert _cost("torso_back_right", "sleeve_right_back") == 1.0
     assert _cost("pants_front_left", "pants_back_left") == 1.0

@@ -105,7 +105,7 @@ def gathered_trousers():
         found = waistband_step(truth, CLASSES, garment, graph)
         if found is not None:
             return garment, graph, truth, found
-    # Four corpus garments do (pants_2003_001, pants_2004_001, pants_4001_001, skirt_1004_001).
+    # Three corpus trousers do (pants_2003_001, pants_2004_001, pants_4001_001).
     pytest.fail("no skirt or trousers in the corpus shows a gathered waistband")
 
 
@@ -177,6 +177,7 @@ def test_a_smooth_waistband_shows_no_step():
     band = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
     V = normalised_vertices(garment)[0]
     top = hem_faces(boundary_edges(V, garment.faces), band, np.zeros_like(band))
+    assert band.any() and len(top)  # a waistband at the opening, only smooth
     _, dist = region_distances(V[garment.faces].mean(axis=1), np.ones(len(band), bool), graph.pairs, [top])
     seam = _waistband_seam(truth, graph, dist[0])
     # Labelled twice as deep, it still shows none: nothing to move.
