@@ -15,11 +15,11 @@ hardly at all, a step in the faces' roughness over the distance from the hem
 (:func:`gathered_rings`).  This module finds those rings on each leg and hands the
 graph cut a data term in which the faces between the hem and the first ring are the
 lowest band, those up to the second ring the cuff above it, and the rest the leg;
-front and back stay the network's (the graph cut moves that boundary onto the side seams).  segment.infer
-takes it where the labels already have exactly those bands, where a gathered ring
-runs through one of the labels' pieces, or where the recount's boundaries follow the
-seam lines clearly better: a band the labels have beyond the rings found may sit on
-a seam that shows neither way.
+front and back stay the network's (the graph cut moves that boundary onto the side
+seams).  segment.infer takes it where the labels already have exactly those bands,
+where a gathered ring runs through one of the labels' pieces, or where the recount's
+boundaries follow the seam lines clearly better: a band the labels have beyond the
+rings found may sit on a seam that shows neither way.
 """
 
 from __future__ import annotations

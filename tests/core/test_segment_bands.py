@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -17,12 +18,6 @@ from garment_studio.segment.train import class_labels
 pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 CLASSES = canonical_labels()
 INDEX = {c: i for i, c in enumerate(CLASSES)}
-
-
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
 
 
 def _bands_of(truth: np.ndarray) -> set[str]:
@@ -71,7 +66,7 @@ def test_leg_ends_are_found_on_the_ring_seams(one_band_trousers):
     for garment, truth, band in one_band_trousers:
         graph = face_pairs(garment)
         legs_only = _legs_only(truth)
-        recount = band_data_term(_one_hot(legs_only), legs_only, CLASSES, garment, graph)
+        recount = band_data_term(one_hot(legs_only), legs_only, CLASSES, garment, graph)
         if recount is None:
             continue  # its ring seams do not show as seam lines (gathered)
         recounted += 1
@@ -88,7 +83,7 @@ def test_legs_must_agree_and_show_their_rings(one_band_trousers):
     for garment, truth, _ in one_band_trousers:
         graph = face_pairs(garment)
         legs_only = _legs_only(truth)
-        prob = _one_hot(legs_only)
+        prob = one_hot(legs_only)
         if band_data_term(prob, legs_only, CLASSES, garment, graph) is not None:
             break
     else:
@@ -102,7 +97,7 @@ def test_legs_must_agree_and_show_their_rings(one_band_trousers):
     assert band_data_term(prob, legs_only, CLASSES, garment, no_lines) is None
     # One leg only (the other labelled something else): no second leg to agree.
     one_leg = np.where(right, INDEX["waistband_front"], legs_only)
-    assert band_data_term(_one_hot(one_leg), one_leg, CLASSES, garment, graph) is None
+    assert band_data_term(one_hot(one_leg), one_leg, CLASSES, garment, graph) is None
     # A template without the legs' ends: nothing to recount them into.
     assert band_data_term(prob, legs_only, CLASSES, garment, graph, np.unique(legs_only)) is None
 
@@ -125,7 +120,7 @@ def test_true_labels_are_kept(seam_lines):
         graph = face_pairs(garment)
         if not seam_lines:
             graph = replace(graph, pair_continuation=np.full(len(graph.pairs), np.pi))
-        recount = recount_bands(_one_hot(truth), truth, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+        recount = recount_bands(one_hot(truth), truth, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
         if recount is not None:
             kept += 1
             assert np.mean(recount[1] == truth) > 0.99, item.name  # 0.998-0.999
@@ -177,15 +172,15 @@ def test_a_band_across_a_ring_seam_is_taken_off(one_band_trousers, monkeypatch):
             return network_cut(prob, graph, allowed)
 
         def recount(labels, garment=garment, graph=graph, cut=cut):
-            return recount_bands(_one_hot(labels), labels, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+            return recount_bands(one_hot(labels), labels, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
 
-        found = band_data_term(_one_hot(truth), truth, CLASSES, garment, graph)
+        found = band_data_term(one_hot(truth), truth, CLASSES, garment, graph)
         if found is None:
             continue  # its ring seams do not show as seam lines (gathered)
         assert not found.crossed  # the true labels' boundaries run on their rings
         phantom = _relabelled_ends(garment, truth, band, "flare", "cuff")
         assert np.mean(phantom != truth) > 0.03
-        found = band_data_term(_one_hot(phantom), phantom, CLASSES, garment, graph)
+        found = band_data_term(one_hot(phantom), phantom, CLASSES, garment, graph)
         assert found.bands == (band,) and found.crossed and found.fewer and not found.called
         taken = recount(phantom)
         assert taken is not None and np.mean(taken[1] == truth) > 0.99
@@ -209,17 +204,17 @@ def test_a_band_inside_a_band_on_no_seam_is_taken_off(one_band_trousers, monkeyp
     checked = 0
     for garment, truth, band in one_band_trousers:
         graph = face_pairs(garment)
-        if band_data_term(_one_hot(truth), truth, CLASSES, garment, graph) is None:
+        if band_data_term(one_hot(truth), truth, CLASSES, garment, graph) is None:
             continue  # its ring seams do not show as seam lines (gathered)
         split = _relabelled_ends(garment, truth, band, "flare", "cuff", above=False)
         assert np.mean(split != truth) > 0.02
-        found = band_data_term(_one_hot(split), split, CLASSES, garment, graph)
+        found = band_data_term(one_hot(split), split, CLASSES, garment, graph)
         assert found.bands == (band,) and found.fewer and not found.crossed and not found.gathered
 
         def cut(prob, allowed, graph=graph):
             return network_cut(prob, graph, allowed)
 
-        taken = recount_bands(_one_hot(split), split, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
+        taken = recount_bands(one_hot(split), split, CLASSES, garment, graph, np.arange(len(CLASSES)), cut)
         assert taken is not None and np.mean(taken[1] == truth) > 0.99
         checked += 1
     assert checked >= 2
@@ -301,7 +296,7 @@ def test_a_flare_run_up_over_its_cuff_is_recounted_on_the_gathers(cuffed_flares)
             def cut(prob, allowed, lines=lines):
                 return network_cut(prob, lines, allowed)
 
-            recount = recount_bands(_one_hot(flares), flares, CLASSES, garment, lines, np.arange(len(CLASSES)), cut)
+            recount = recount_bands(one_hot(flares), flares, CLASSES, garment, lines, np.arange(len(CLASSES)), cut)
             if recount is None:
                 continue  # a cuff seam that shows neither as a seam line nor as gathers
             recounted += 1
@@ -327,10 +322,10 @@ def test_a_band_no_ring_shows_stays_where_no_seam_line_could_show_it(cuffed_flar
         def cut(prob, allowed, lines=lines):
             return network_cut(prob, lines, allowed)
 
-        recount = band_data_term(_one_hot(truth), truth, CLASSES, garment, lines)
+        recount = band_data_term(one_hot(truth), truth, CLASSES, garment, lines)
         if recount is None:
             continue
         tried += 1
         assert recount.fewer and not recount.lined
-        assert recount_bands(_one_hot(truth), truth, CLASSES, garment, lines, np.arange(len(CLASSES)), cut) is None
+        assert recount_bands(one_hot(truth), truth, CLASSES, garment, lines, np.arange(len(CLASSES)), cut) is None
     assert tried

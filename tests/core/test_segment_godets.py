@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -17,12 +18,6 @@ from garment_studio.segment.train import class_labels
 pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 CLASSES = canonical_labels()
 INSERT = re.compile(r"skirt_insert_(front|back)_\d+$")
-
-
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
 
 
 def _skirts():
@@ -85,9 +80,7 @@ def test_godets_labelled_as_their_piece_come_back_from_the_seam_lines(godet_skir
     garment, truth = godet_skirt
     merged = _merged(truth)
     graph = face_pairs(garment)
-    _prob, labels, notes = find_godets(
-        _one_hot(merged), merged, CLASSES, np.unique(merged), garment, graph, _cut(graph)
-    )
+    _prob, labels, notes = find_godets(one_hot(merged), merged, CLASSES, np.unique(merged), garment, graph, _cut(graph))
     # The words tests/gui/test_segmentation_notes.py puts in plain words.
     count = {
         side: sum(bool(re.match(f"skirt_insert_{side}_", CLASSES[k])) for k in np.unique(truth))
@@ -117,7 +110,7 @@ def test_a_godet_the_labels_have_keeps_its_number(godet_skirt):
     labels = truth.copy()
     labels[truth == ks[-1]] = CLASSES.index("skirt_front")
     graph = face_pairs(garment)
-    _prob, out, _notes = find_godets(_one_hot(labels), labels, CLASSES, np.unique(labels), garment, graph, _cut(graph))
+    _prob, out, _notes = find_godets(one_hot(labels), labels, CLASSES, np.unique(labels), garment, graph, _cut(graph))
     assert _iou(out, truth, ks[-1]) > 0.85 and _iou(out, truth, ks[0]) > 0.85
 
 
@@ -126,7 +119,7 @@ def test_a_template_without_godets_gets_none(godet_skirt):
     garment, truth = godet_skirt
     merged = _merged(truth)
     graph = face_pairs(garment)
-    args = (_one_hot(merged), merged, CLASSES, np.unique(merged), garment, graph, _cut(graph))
+    args = (one_hot(merged), merged, CLASSES, np.unique(merged), garment, graph, _cut(graph))
     prob, labels, notes = find_godets(*args, extend=False)
     assert np.array_equal(labels, merged) and not any("had" in n for n in notes)
     assert any("more than the 0 the panel names allow" in n for n in notes)

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -19,12 +20,6 @@ from garment_studio.segment.train import class_labels
 pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corpus not present")
 GORE = re.compile(r"skirt_panel_(\d+)$")
 CLASSES = canonical_labels()
-
-
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +51,7 @@ def test_gores_are_counted_and_numbered_from_the_seam_lines(gored):
     wrong = _renumbered(truth, lambda k: 1 + k // 2)
     gore_faces = np.isin(truth, [CLASSES.index(f"skirt_panel_{k}") for k in range(gores)])
     assert np.mean(wrong[gore_faces] == truth[gore_faces]) < 0.5
-    recount = gore_data_term(_one_hot(wrong), wrong, CLASSES, garment, graph)
+    recount = gore_data_term(one_hot(wrong), wrong, CLASSES, garment, graph)
     assert recount.found == gores and recount.called_gored
     assert sorted(CLASSES[c] for c in recount.columns) == sorted(f"skirt_panel_{k}" for k in range(gores))
     prob = recount.prob
@@ -74,16 +69,16 @@ def test_no_recount_without_seam_lines_or_a_skirt(gored):
     garment, truth, _ = gored
     graph = face_pairs(garment)
     # A remesh or a scan: no seam lines, nothing to count.
-    assert gore_data_term(_one_hot(truth), truth, CLASSES, garment, replace(graph, pair_continuation=None)) is None
+    assert gore_data_term(one_hot(truth), truth, CLASSES, garment, replace(graph, pair_continuation=None)) is None
     # A skirt the labels do not call gored (its gores all named the front): the seams
     # are found, but the labels are not called gored (segment.infer then asks for evidence).
     is_gore = np.array([bool(GORE.match(c)) for c in CLASSES])
     one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
-    assert not gore_data_term(_one_hot(one_panel), one_panel, CLASSES, garment, graph).called_gored
+    assert not gore_data_term(one_hot(one_panel), one_panel, CLASSES, garment, graph).called_gored
     # No skirt: nothing to count.
     no_skirt = np.where(is_gore[truth], CLASSES.index("torso_front_left"), truth)
     no_skirt[np.isin(no_skirt, [CLASSES.index(c) for c in CLASSES if c.startswith("skirt_")])] = 0
-    assert gore_data_term(_one_hot(no_skirt), no_skirt, CLASSES, garment, graph) is None
+    assert gore_data_term(one_hot(no_skirt), no_skirt, CLASSES, garment, graph) is None
 
 
 def _cut(graph):
@@ -103,7 +98,7 @@ def test_a_gored_skirt_called_one_panel_is_recounted_on_seam_evidence(gored):
     one_panel = np.where(is_gore[truth], CLASSES.index("skirt_front"), truth)
     allowed = np.union1d(np.unique(truth), np.unique(one_panel))
     prob, labels, note = recount_gores(
-        _one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, None, _cut(graph)
+        one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, None, _cut(graph)
     )
     assert np.mean(labels == truth) > 0.97
     assert note.startswith(
@@ -116,7 +111,7 @@ def test_a_gored_skirt_called_one_panel_is_recounted_on_seam_evidence(gored):
         return SimpleNamespace(panels=[SimpleNamespace(label=n, optional=o) for n, o in names])
 
     def recount(t):
-        return recount_gores(_one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, t, _cut(graph))
+        return recount_gores(one_hot(one_panel), one_panel, CLASSES, garment, graph, allowed, t, _cut(graph))
 
     assert recount(template(gores)) is not None
     assert recount(template(gores - 2, optional=4)) is not None
@@ -136,8 +131,8 @@ def test_godet_seams_are_not_taken_for_gores():
     garment = min(found, key=lambda c: c.mesh_path.stat().st_size).load()
     truth = class_labels(garment, CLASSES)
     graph = face_pairs(garment)
-    assert gore_data_term(_one_hot(truth), truth, CLASSES, garment, graph) is not None  # seams are found
-    assert recount_gores(_one_hot(truth), truth, CLASSES, garment, graph, np.unique(truth), None, _cut(graph)) is None
+    assert gore_data_term(one_hot(truth), truth, CLASSES, garment, graph) is not None  # seams are found
+    assert recount_gores(one_hot(truth), truth, CLASSES, garment, graph, np.unique(truth), None, _cut(graph)) is None
 
 
 def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
@@ -149,7 +144,7 @@ def test_a_skirt_piece_no_seam_reaches_goes_by_its_angle(gored):
     island = truth == CLASSES.index("torso_back_left")
     assert island.any()
     labels = np.where(island, CLASSES.index("skirt_panel_0"), truth)
-    recount = gore_data_term(_one_hot(labels), labels, CLASSES, garment, graph)
+    recount = gore_data_term(one_hot(labels), labels, CLASSES, garment, graph)
     assert recount.found == gores
     got = recount.prob.argmax(axis=1)
     # The true gore of the skirt faces at the same angle around the body (within 2 degrees;
@@ -213,7 +208,7 @@ def test_gores_whose_boundaries_miss_the_seam_lines_are_refused(gored, monkeypat
     graph = face_pairs(garment)
     wrong = _renumbered(truth, lambda k: 1 + k // 2)
     everything = np.arange(len(CLASSES))
-    taken = infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph))
+    taken = infer.recount_gores(one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph))
     assert taken is not None
     monkeypatch.setattr(infer, "GORE_MIN_PRECISION", 0.99)
-    assert infer.recount_gores(_one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph)) is None
+    assert infer.recount_gores(one_hot(wrong), wrong, CLASSES, garment, graph, everything, None, _cut(graph)) is None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -111,12 +112,6 @@ def _cut(graph):
     return lambda prob, allowed: network_cut(prob, graph, allowed)
 
 
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
-
-
 def _first(category: str, has, lacks=()):
     """The first corpus garment of ``category`` whose true labels have ``has`` and lack ``lacks``."""
     for item in iter_corpus():
@@ -142,9 +137,7 @@ def test_a_lost_front_waistband_comes_back_on_the_seam_lines():
     below = np.r_[truth[b[front[a] & ~front[b]]], truth[a[front[b] & ~front[a]]]]
     lost[front] = np.bincount(below[below != INDEX["waistband_back"]]).argmax()
     centroids = normalised_vertices(garment)[0][garment.faces].mean(axis=1)
-    _, labels, notes = pair_halves(
-        _one_hot(lost), lost, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
-    )
+    _, labels, notes = pair_halves(one_hot(lost), lost, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph))
     got = labels == INDEX["waistband_front"]
     assert (got & front).sum() / (got | front).sum() > 0.9, notes
     assert np.mean(labels == truth) > 0.995
@@ -170,7 +163,7 @@ def test_a_phantom_back_cuff_is_dropped():
         phantom[back] = INDEX[f"sleeve_cuff_{side}_back"]
     assert np.mean(phantom != truth) > 0.005
     _, labels, notes = pair_halves(
-        _one_hot(phantom), phantom, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
+        one_hot(phantom), phantom, CLASSES, np.arange(len(CLASSES)), centroids, graph, _cut(graph)
     )
     assert len(notes) == 2 and all("went to the pieces around it" in n for n in notes)
     assert np.mean(labels == truth) > 0.998

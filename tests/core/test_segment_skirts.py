@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -216,12 +217,6 @@ def _tiered_skirt():
     pytest.skip("no tiered skirt with a waistband in the corpus")
 
 
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
-
-
 @needs_corpus
 @pytest.mark.parametrize("side", ["front", "back"])
 def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
@@ -241,12 +236,12 @@ def test_a_tiered_side_hung_from_the_top_takes_the_other_sides_tiers(side):
     hung = truth.copy()
     hung[truth == INDEX[f"skirt_{side}"]] = INDEX[f"skirt_{side}_0"]
     assert np.mean(hung != truth) > 0.05
-    _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
+    _, labels, notes = hang_levels(one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
     assert len(notes) == 1 and "copied from" in notes[0]
     assert np.mean(labels == truth) > 0.985  # 0.989-0.995
     other = "back" if side == "front" else "front"
     hung[truth == INDEX[f"skirt_{other}"]] = INDEX[f"skirt_{other}_0"]
-    _, labels, notes = hang_levels(_one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
+    _, labels, notes = hang_levels(one_hot(hung), hung, CLASSES, everything, garment, graph, cut)
     assert len(notes) == 2 and all("where the gathers stop" in n for n in notes)
     # skirt_1004_001: 0.74 -> 0.974 (0.95 with the tiers spaced evenly)
     assert np.mean(labels == truth) > max(0.965, np.mean(hung == truth) + 0.1)
@@ -303,7 +298,7 @@ def test_gore_islands_on_a_front_and_back_skirt_are_taken_off():
     def cut(prob, allowed, firm=None):
         return network_cut(prob, graph, allowed, firm=firm)
 
-    _, labels, notes = one_family(_one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
+    _, labels, notes = one_family(one_hot(islands), islands, CLASSES, np.arange(len(CLASSES)), centroids, graph, cut)
     assert len(notes) == 1
     assert np.mean(labels == truth) > 0.995
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from one_hot import one_hot
 
 from garment_studio.mesh.corpus import default_corpus_root, iter_corpus
 from garment_studio.pattern.labels import canonical_labels
@@ -16,12 +17,6 @@ pytestmark = pytest.mark.skipif(not default_corpus_root().is_dir(), reason="corp
 CLASSES = canonical_labels()
 INDEX = {c: i for i, c in enumerate(CLASSES)}
 EVERYTHING = np.arange(len(CLASSES))
-
-
-def _one_hot(labels: np.ndarray) -> np.ndarray:
-    prob = np.full((len(labels), len(CLASSES)), 1e-3)
-    prob[np.arange(len(labels)), labels] = 1.0
-    return prob / prob.sum(axis=1, keepdims=True)
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +37,7 @@ def test_true_labels_keep_their_waist(ringed_dress):
     waistband = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
     assert np.all(lower[waistband] < upper[waistband])
     assert np.mean((lower < dist) & (dist < upper) == waistband) > 0.99
-    _, labels, notes = close_waistband(_one_hot(truth), truth, CLASSES, EVERYTHING, garment, graph, None)
+    _, labels, notes = close_waistband(one_hot(truth), truth, CLASSES, EVERYTHING, garment, graph, None)
     assert notes == [] and labels is truth
     # Without a waistband in the labels there is no waist to look for.
     no_band = np.where(waistband, INDEX["torso_front_left"], truth)
@@ -64,13 +59,13 @@ def test_a_bodice_through_a_gap_in_the_waistband_goes_back_above_it(ringed_dress
     def cut(prob, allowed):
         return network_cut(prob, graph, allowed)
 
-    _, labels, notes = close_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
+    _, labels, notes = close_waistband(one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
     # (worded as the app's plain-words test has it)
     assert len(notes) == 1 and notes[0].endswith(
         "of the garment lay on the wrong side of the waistband's ring seams: it went to its side"
     )
     # As the cut leaves the true labels (which it moves on 1.6 % of the faces elsewhere).
-    assert np.mean(labels == cut(_one_hot(truth), EVERYTHING)) > 0.995
+    assert np.mean(labels == cut(one_hot(truth), EVERYTHING)) > 0.995
 
 
 def test_a_missing_waistband_half_comes_back_on_its_own_side(ringed_dress):
@@ -85,7 +80,7 @@ def test_a_missing_waistband_half_comes_back_on_its_own_side(ringed_dress):
     def cut(prob, allowed):
         return network_cut(prob, graph, allowed)
 
-    _, labels, _ = close_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
+    _, labels, _ = close_waistband(one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
     assert np.mean(labels[front] == INDEX["waistband_front"]) > 0.9  # 461 of 499
     assert not np.any(labels[front] == INDEX["waistband_back"])
 
@@ -121,7 +116,7 @@ def test_a_gathered_waistbands_step_is_its_seam(gathered_trousers):
 
     garment, graph, truth, (seam, dist) = gathered_trousers
     assert abs(seam - _waistband_seam(truth, graph, dist)) < 0.006
-    _, labels, notes = gathered_waistband(_one_hot(truth), truth, CLASSES, EVERYTHING, garment, graph, None)
+    _, labels, notes = gathered_waistband(one_hot(truth), truth, CLASSES, EVERYTHING, garment, graph, None)
     assert notes == [] and labels is truth
 
 
@@ -151,7 +146,7 @@ def test_a_waistband_too_deep_or_too_shallow_goes_to_its_gathers(gathered_trouse
     def cut(prob, allowed):
         return network_cut(prob, graph, allowed)
 
-    _, labels, notes = gathered_waistband(_one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
+    _, labels, notes = gathered_waistband(one_hot(wrong), wrong, CLASSES, EVERYTHING, garment, graph, cut)
     assert len(notes) == 1 and "where its gathers stop" in notes[0]
     moved = wrong != truth
     # pants_2003_001: 86.3 -> 99.9 % (twice as deep), 93.4 -> 99.98 % (half as deep).
@@ -209,6 +204,6 @@ def test_a_data_term_still_past_the_step_is_set_too(gathered_trousers):
     def cut(prob, allowed):
         return network_cut(prob, graph, allowed)
 
-    _, labels, notes = gathered_waistband(_one_hot(data), labels_in, CLASSES, EVERYTHING, garment, graph, cut)
+    _, labels, notes = gathered_waistband(one_hot(data), labels_in, CLASSES, EVERYTHING, garment, graph, cut)
     assert len(notes) == 1
     assert np.mean(labels[back_wrong] == truth[back_wrong]) > 0.98
