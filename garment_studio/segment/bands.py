@@ -151,16 +151,17 @@ def hem_faces(boundary, region: np.ndarray, other: np.ndarray, height: np.ndarra
     return np.unique(edge_face[(edge_loop == loop) & region[edge_face]])
 
 
-def hem_distance(boundary, centroids, pairs, region, other=None, height=None) -> np.ndarray | None:
+def hem_distance(boundary, centroids, pairs, region, other=None, height=None, reach=None) -> np.ndarray | None:
     """(m,) every ``region`` face's surface distance from the region's hem
     (:func:`hem_faces`, with ``other`` and ``height`` as there), inf off the region and
-    where the hem does not reach; None where the region has no hem."""
+    where the hem does not reach; None where the region has no hem.  With ``reach``
+    (bool per face), the distances run over (and are finite on) those faces instead."""
     from garment_studio.segment.gores import region_distances
 
     hem = hem_faces(boundary, region, np.zeros_like(region) if other is None else other, height)
     if not len(hem):
         return None
-    rows, from_hem = region_distances(centroids, region, pairs, [hem])
+    rows, from_hem = region_distances(centroids, region if reach is None else reach, pairs, [hem])
     dist = np.full(len(region), np.inf)
     dist[rows] = from_hem[0]
     return dist

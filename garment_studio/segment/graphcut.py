@@ -355,6 +355,15 @@ def without_classes(prob: np.ndarray, drop, allowed) -> tuple[np.ndarray, np.nda
     return out, kept
 
 
+def give_to(prob: np.ndarray, rows, target, columns, confidence: float) -> None:
+    """In place: the ``rows``' probability mass over the classes ``columns`` goes to
+    their ``target`` class (one per row) with ``confidence``, the rest spread evenly
+    over ``columns`` (a step that placed those faces on other evidence than the network)."""
+    mass = prob[np.ix_(rows, columns)].sum(axis=1)
+    prob[np.ix_(rows, columns)] = (1.0 - confidence) / len(columns) * mass[:, None]
+    prob[rows, target] += confidence * mass
+
+
 def seam_line_fit(labels: np.ndarray, graph, faces: np.ndarray | None = None) -> tuple[float, float]:
     """How well a labelling's boundaries follow the mesh's own seam lines.
 

@@ -251,6 +251,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
     labels label."""
     from garment_studio.pattern.labels import display_name
     from garment_studio.segment.features import face_roughness, normalised_vertices
+    from garment_studio.segment.graphcut import give_to
 
     hung = hung_from_top(labels, classes, cut_graph, allowed)
     if not hung:
@@ -314,9 +315,7 @@ def hang_levels(prob, labels, classes, allowed, garment, cut_graph, cut):
                 notes.append(f"{said}: its tiers were spaced evenly up the skirt (no seam shows them)")
         rows = np.flatnonzero(faces)
         columns = [c for c in (base, *levels) if c in allowed_set]
-        mass = prob[np.ix_(rows, columns)].sum(axis=1)
-        prob[np.ix_(rows, columns)] = (1.0 - COPY_CONFIDENCE) / len(columns) * mass[:, None]
-        prob[rows, target] += COPY_CONFIDENCE * mass
+        give_to(prob, rows, target, columns, COPY_CONFIDENCE)
     # The seam lines near a tier seam the gathers placed are the side seams', which would
     # pull it along them: the data term keeps its weight there (refine's ``firm``).
     return prob, cut(prob, allowed, firm=placed), notes

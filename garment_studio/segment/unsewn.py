@@ -58,7 +58,7 @@ def _flare_of_limb(a: str, b: str) -> bool:
     return False
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=1)
 def _sewn() -> tuple[frozenset, frozenset]:
     from garment_studio.pattern.template import builtin_templates
 
@@ -70,10 +70,12 @@ def _sewn() -> tuple[frozenset, frozenset]:
     return frozenset(sewn), frozenset(known)
 
 
-def boundary_costs(classes) -> np.ndarray:
+@lru_cache(maxsize=4)
+def boundary_costs(classes: tuple[str, ...]) -> np.ndarray:
     """(C, C) what a boundary between two classes costs: 0 within one, 1 where a
     built-in template sews them or their families (or either is in none, or one is a
-    flare of the other's limb), UNSEWN_COST otherwise."""
+    flare of the other's limb), UNSEWN_COST otherwise.  Read-only (cached per class
+    tuple: every segmentation asks for its model's)."""
     sewn, known = _sewn()
     fam = [family(c) for c in classes]
     out = 1.0 - np.eye(len(classes))
@@ -87,6 +89,7 @@ def boundary_costs(classes) -> np.ndarray:
                 and not _flare_of_limb(classes[i], classes[j])
             ):
                 out[i, j] = UNSEWN_COST
+    out.setflags(write=False)
     return out
 
 

@@ -137,6 +137,7 @@ def close_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
     from scipy.spatial import cKDTree
 
     from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.graphcut import give_to
 
     found = waist_rings(labels, classes, garment, cut_graph)
     if found is None:
@@ -169,9 +170,7 @@ def close_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
                 half = index.get(f"waistband_{side}", -1)
                 if half in cols:
                     target = np.where([f"_{side}" in classes[c] for c in labels[rows]], half, target)
-        mass = prob[np.ix_(rows, body_cols)].sum(axis=1)
-        prob[np.ix_(rows, body_cols)] = (1.0 - WAIST_CONFIDENCE) / len(body_cols) * mass[:, None]
-        prob[rows, target] += WAIST_CONFIDENCE * mass
+        give_to(prob, rows, target, body_cols, WAIST_CONFIDENCE)
         moved += float(cut_graph.area[rows].sum())
     if moved == 0.0:
         return prob, labels, []
@@ -185,24 +184,23 @@ def waistband_step(labels, classes, garment, graph):
     seam (see GATHERED_WAISTBAND) and every face's (inf where the opening does not
     reach), or None where the labels' waistband runs along no opening of the mesh (a
     dress's) or no such step shows."""
-    from garment_studio.segment.bands import boundary_edges, hem_faces
+    from garment_studio.segment.bands import boundary_edges, hem_distance
     from garment_studio.segment.features import face_roughness, normalised_vertices
-    from garment_studio.segment.gores import region_distances
     from garment_studio.segment.skirts import GATHER_WINDOW, roughness_profile, roughness_step
 
     waistband = np.isin(labels, [i for i, c in enumerate(classes) if WAISTBAND_CLASS.match(c)])
     if not waistband.any() or waistband.all():
         return None
     V = normalised_vertices(garment)[0]
-    centroids = V[garment.faces].mean(axis=1)
-    top = hem_faces(boundary_edges(V, garment.faces), waistband, np.zeros_like(waistband))
-    if not len(top):
-        return None
-    dist = region_distances(centroids, np.ones(len(labels), dtype=bool), graph.pairs, [top])[1][0]
-    n_bins = int(STEP_LIMIT / STEP_BIN) + 2 * GATHER_WINDOW
-    profile = roughness_profile(
-        dist, np.ones(len(dist), dtype=bool), STEP_BIN, n_bins, face_roughness(graph), graph.area
+    everything = np.ones(len(labels), dtype=bool)
+    # The waist opening is the waistband's "hem"; the distance runs over the whole garment.
+    dist = hem_distance(
+        boundary_edges(V, garment.faces), V[garment.faces].mean(axis=1), graph.pairs, waistband, reach=everything
     )
+    if dist is None:
+        return None
+    n_bins = int(STEP_LIMIT / STEP_BIN) + 2 * GATHER_WINDOW
+    profile = roughness_profile(dist, everything, STEP_BIN, n_bins, face_roughness(graph), graph.area)
     step = None if profile is None else roughness_step(profile)
     if step is None or step[0] < GATHERED_WAISTBAND:
         return None
@@ -219,6 +217,7 @@ def gathered_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
     from scipy.spatial import cKDTree
 
     from garment_studio.segment.features import normalised_vertices
+    from garment_studio.segment.graphcut import give_to
 
     found = waistband_step(labels, classes, garment, cut_graph)
     if found is None:
@@ -244,9 +243,7 @@ def gathered_waistband(prob, labels, classes, allowed, garment, cut_graph, cut):
         target = labels[rows].copy()
         moving = ~right[rows]
         target[moving] = labels[nearest[cKDTree(centroids[nearest]).query(centroids[rows[moving]])[1]]]
-        mass = prob[np.ix_(rows, columns)].sum(axis=1)
-        prob[np.ix_(rows, columns)] = (1.0 - WAIST_CONFIDENCE) / len(columns) * mass[:, None]
-        prob[rows, target] += WAIST_CONFIDENCE * mass
+        give_to(prob, rows, target, columns, WAIST_CONFIDENCE)
         moved += float(cut_graph.area[rows[moving]].sum())
     share = 100 * moved / float(cut_graph.area.sum())
     if share < 100 * STEP_MIN_MOVED:

@@ -164,19 +164,21 @@ def test_a_smooth_waistband_shows_no_step():
         if waistband_step(truth, CLASSES, garment, graph) is None:
             break
     else:
-        pytest.skip("every corpus trousers' waistband is gathered")
-    from garment_studio.segment.bands import boundary_edges, hem_faces
+        # Five corpus trousers' waistbands show no step (pants_1002_001, ...).
+        pytest.fail("every corpus trousers' waistband shows a gathered step")
+    from garment_studio.segment.bands import boundary_edges, hem_distance
     from garment_studio.segment.features import normalised_vertices
-    from garment_studio.segment.gores import region_distances
 
     band = np.isin(truth, [INDEX["waistband_front"], INDEX["waistband_back"]])
     V = normalised_vertices(garment)[0]
-    top = hem_faces(boundary_edges(V, garment.faces), band, np.zeros_like(band))
-    assert band.any() and len(top)  # a waistband at the opening, only smooth
-    _, dist = region_distances(V[garment.faces].mean(axis=1), np.ones(len(band), bool), graph.pairs, [top])
-    seam = _waistband_seam(truth, graph, dist[0])
+    everything = np.ones(len(band), dtype=bool)
+    dist = hem_distance(
+        boundary_edges(V, garment.faces), V[garment.faces].mean(axis=1), graph.pairs, band, reach=everything
+    )
+    assert band.any() and dist is not None  # a waistband at the opening, only smooth
+    seam = _waistband_seam(truth, graph, dist)
     # Labelled twice as deep, it still shows none: nothing to move.
-    deep = np.where(~band & (dist[0] < 2 * seam), INDEX["waistband_front"], truth)
+    deep = np.where(~band & (dist < 2 * seam), INDEX["waistband_front"], truth)
     assert waistband_step(deep, CLASSES, garment, graph) is None
 
 
